@@ -1,0 +1,80 @@
+cmake_minimum_required(VERSION 3.25)
+file(STRINGS include/freemo/version.hpp _freemo_version_lines REGEX "#define FREEMO_VERSION_(MAJOR|MINOR|PATCH) ")
+foreach(_line IN LISTS _freemo_version_lines)
+  string(REGEX MATCH "FREEMO_VERSION_([A-Z]+) ([0-9]+)" _ "${_line}")
+  set(_freemo_version_${CMAKE_MATCH_1} ${CMAKE_MATCH_2})
+endforeach()
+project(freemo VERSION ${_freemo_version_MAJOR}.${_freemo_version_MINOR}.${_freemo_version_PATCH} LANGUAGES CXX
+        DESCRIPTION "Header-only C++20 kit for co-speech body motion generation (FreeMo)")
+
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+option(FREEMO_BUILD_TESTS "Build the test suite" ${PROJECT_IS_TOP_LEVEL})
+option(FREEMO_BUILD_BENCHMARKS "Build the Google Benchmark programs" ${PROJECT_IS_TOP_LEVEL})
+option(FREEMO_BUILD_EXAMPLES "Build the examples and the freemo command-line program" ${PROJECT_IS_TOP_LEVEL})
+option(FREEMO_NATIVE "Compile the project's own programs for this machine's CPU (-march=native)" ON)
+option(FREEMO_SANITIZE "Build the project's own programs with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+
+list(APPEND CMAKE_MODULE_PATH "${PROJECT_SOURCE_DIR}/cmake")
+include(GNUInstallDirs)
+include(CMakePackageConfigHelpers)
+
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(xtensor REQUIRED)
+find_package(FFTW3 REQUIRED)
+
+# ---- the kit: one INTERFACE target ------------------------------------------------------------
+add_library(freemo INTERFACE)
+add_library(freemo::freemo ALIAS freemo)
+target_compile_features(freemo INTERFACE cxx_std_20)
+target_include_directories(freemo INTERFACE
+  $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_link_libraries(freemo INTERFACE Eigen3::Eigen xtensor FFTW3::fftw3f FFTW3::fftw3)
+
+install(TARGETS freemo EXPORT freemoTargets)
+install(DIRECTORY include/freemo DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+set(FREEMO_CMAKE_DIR ${CMAKE_INSTALL_DATADIR}/cmake/freemo)
+install(EXPORT freemoTargets NAMESPACE freemo:: DESTINATION ${FREEMO_CMAKE_DIR})
+export(EXPORT freemoTargets NAMESPACE freemo:: FILE "${PROJECT_BINARY_DIR}/freemoTargets.cmake")
+configure_package_config_file(cmake/freemoConfig.cmake.in "${PROJECT_BINARY_DIR}/freemoConfig.cmake"
+  INSTALL_DESTINATION ${FREEMO_CMAKE_DIR})
+# Header-only: the package fits any architecture, so the version file must not pin the pointer size.
+set(FREEMO_SIZEOF_VOID_P ${CMAKE_SIZEOF_VOID_P})
+unset(CMAKE_SIZEOF_VOID_P)
+write_basic_package_version_file("${PROJECT_BINARY_DIR}/freemoConfigVersion.cmake"
+  VERSION ${PROJECT_VERSION} COMPATIBILITY SameMinorVersion)
+set(CMAKE_SIZEOF_VOID_P ${FREEMO_SIZEOF_VOID_P})
+install(FILES "${PROJECT_BINARY_DIR}/freemoConfig.cmake" "${PROJECT_BINARY_DIR}/freemoConfigVersion.cmake"
+              cmake/FindFFTW3.cmake DESTINATION ${FREEMO_CMAKE_DIR})
+
+# ---- the project's own programs ---------------------------------------------------------------
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY "${PROJECT_BINARY_DIR}/bin")
+add_library(freemo_project_flags INTERFACE)
+target_compile_options(freemo_project_flags INTERFACE -Wall -Wextra -Wpedantic -Werror)
+if(FREEMO_NATIVE)
+  target_compile_options(freemo_project_flags INTERFACE -march=native)
+  # GCC 12's AVX-512 headers trip its own -Wmaybe-uninitialized inside _mm512_undefined_* (GCC bug 105593, fixed
+  # in GCC 13); the warning is in the compiler's header, not in code of ours.
+  if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
+    target_compile_options(freemo_project_flags INTERFACE -Wno-maybe-uninitialized)
+  endif()
+endif()
+if(FREEMO_SANITIZE)
+  target_compile_options(freemo_project_flags INTERFACE -fsanitize=address,undefined -fno-sanitize-recover=all
+                         -fno-omit-frame-pointer)
+  target_link_options(freemo_project_flags INTERFACE -fsanitize=address,undefined)
+endif()
+
+if(FREEMO_BUILD_EXAMPLES)
+  add_subdirectory(examples)
+endif()
+if(FREEMO_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(FREEMO_BUILD_BENCHMARKS)
+  add_subdirectory(bench)
+endif()

@@ -1,0 +1,30 @@
+# FindFFTW3: FFTW 3 in double (FFTW3::fftw3) and single precision (FFTW3::fftw3f), found through pkg-config
+# (Debian's libfftw3-dev ships .pc files but no CMake package).
+if(TARGET FFTW3::fftw3 AND TARGET FFTW3::fftw3f)
+  set(FFTW3_FOUND TRUE)
+  return()
+endif()
+find_package(PkgConfig QUIET)
+if(PkgConfig_FOUND)
+  pkg_check_modules(PC_FFTW3 QUIET fftw3)
+  pkg_check_modules(PC_FFTW3F QUIET fftw3f)
+endif()
+find_path(FFTW3_INCLUDE_DIR fftw3.h HINTS ${PC_FFTW3_INCLUDE_DIRS})
+find_library(FFTW3_LIBRARY NAMES fftw3 HINTS ${PC_FFTW3_LIBRARY_DIRS})
+find_library(FFTW3F_LIBRARY NAMES fftw3f HINTS ${PC_FFTW3F_LIBRARY_DIRS})
+include(FindPackageHandleStandardArgs)
+find_package_handle_standard_args(FFTW3 REQUIRED_VARS FFTW3_INCLUDE_DIR FFTW3_LIBRARY FFTW3F_LIBRARY
+                                  VERSION_VAR PC_FFTW3_VERSION)
+if(FFTW3_FOUND)
+  if(NOT TARGET FFTW3::fftw3)
+    add_library(FFTW3::fftw3 UNKNOWN IMPORTED)
+    set_target_properties(FFTW3::fftw3 PROPERTIES IMPORTED_LOCATION "${FFTW3_LIBRARY}"
+                          INTERFACE_INCLUDE_DIRECTORIES "${FFTW3_INCLUDE_DIR}")
+  endif()
+  if(NOT TARGET FFTW3::fftw3f)
+    add_library(FFTW3::fftw3f UNKNOWN IMPORTED)
+    set_target_properties(FFTW3::fftw3f PROPERTIES IMPORTED_LOCATION "${FFTW3F_LIBRARY}"
+                          INTERFACE_INCLUDE_DIRECTORIES "${FFTW3_INCLUDE_DIR}")
+  endif()
+endif()
+mark_as_advanced(FFTW3_INCLUDE_DIR FFTW3_LIBRARY FFTW3F_LIBRARY)

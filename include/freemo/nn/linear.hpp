@@ -1,0 +1,64 @@
+// Linear<In, Out>: y = x W^T + b over the last dimension, as torch.nn.Linear (any number of leading dimensions).
+#pragma once
+
+#include <cstddef>
+#include <string>
+
+#include "freemo/nn/init.hpp"
+#include "freemo/nn/layer.hpp"
+
+namespace freemo::nn {
+
+template <std::size_t In, std::size_t Out, class T = float, bool Bias = true>
+struct Linear {
+  static_assert(In > 0 && Out > 0, "freemo::nn::Linear: In and Out must be positive");
+  using scalar_type = T;
+  using workspace_type = NoWorkspace;
+  static constexpr std::size_t in_features = In;
+  static constexpr std::size_t out_features = Out;
+  static constexpr std::size_t weight_offset = 0;
+  static constexpr std::size_t bias_offset = In * Out;
+  static constexpr std::size_t parameter_count = In * Out + (Bias ? Out : 0);
+
+  static std::string type_name() {
+    return "Linear<" + std::to_string(In) + "," + std::to_string(Out) + (Bias ? "" : ",nobias") + ">";
+  }
+
+  void describe(ParameterTable& table, const Scope& scope) const {
+    scope.add_parameter(table, "weight", {Out, In}, weight_offset);
+    if constexpr (Bias) scope.add_parameter(table, "bias", {Out}, bias_offset);
+  }
+
+  void initialize(T* params, T*, Rng& rng) const {
+    kaiming_uniform_default(params + weight_offset, In * Out, In, rng);
+    if constexpr (Bias) bias_uniform_default(params + bias_offset, Out, In, rng);
+  }
+
+  void forward(const Context&, Weights<T> w, const Tensor<T>& x, Tensor<T>& y, NoWorkspace&) const {
+    require_last_dim("Linear<" + std::to_string(In) + "," + std::to_string(Out) + ">", "input", x, In);
+    Shape out_shape = shape_of(x);
+    out_shape.back() = Out;
+    ensure_shape(y, out_shape);
+    auto X = as_matrix(x);
+    auto Y = as_matrix(y);
+    const auto W = matrix_at(w.params + weight_offset, Out, In);
+    Y.noalias() = X * W.transpose();
+    if constexpr (Bias) Y.rowwise() += vector_at(w.params + bias_offset, Out).transpose();
+  }
+
+  void backward(Weights<T> w, T* grads, const Tensor<T>& x, const Tensor<T>&, const Tensor<T>& gy, Tensor<T>* gx,
+                NoWorkspace&) const {
+    require_last_dim("Linear<" + std::to_string(In) + "," + std::to_string(Out) + ">", "output gradient", gy, Out);
+    auto X = as_matrix(x);
+    auto GY = as_matrix(gy);
+    auto GW = matrix_at(grads + weight_offset, Out, In);
+    GW.noalias() += GY.transpose() * X;
+    if constexpr (Bias) vector_at(grads + bias_offset, Out) += GY.colwise().sum().transpose();
+    if (gx) {
+      ensure_shape_like(*gx, x);
+      as_matrix(*gx).noalias() = GY * matrix_at(w.params + weight_offset, Out, In);
+    }
+  }
+};
+
+}  // namespace freemo::nn
