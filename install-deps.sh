@@ -1,0 +1,33 @@
+#!/usr/bin/env bash
+# Installs every Debian package that freemo's build, tests and benchmarks need (Debian 12, as root).
+# Usage: bash install-deps.sh        (safe to run again: packages already present are skipped quickly)
+set -euo pipefail
+
+packages=(
+  build-essential cmake ninja-build pkg-config   # compiler and build tools
+  libeigen3-dev xtensor-dev xtl-dev              # dense math and N-d tensors (.npy I/O)
+  libfftw3-dev                                   # FFTs for the audio front end
+  libcli11-dev                                   # command-line parsing of bin/freemo
+  doctest-dev                                    # unit tests
+  libbenchmark-dev                               # micro-benchmarks
+  python3 python3-numpy python3-torch            # PyTorch peer of the benchmarks, golden regeneration
+)
+
+missing=()
+for p in "${packages[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+if [ ${#missing[@]} -eq 0 ]; then
+  echo "install-deps: all ${#packages[@]} packages are installed"
+  exit 0
+fi
+
+SUDO=""
+if [ "$(id -u)" -ne 0 ]; then
+  command -v sudo >/dev/null || { echo "install-deps: run as root (or install sudo)" >&2; exit 1; }
+  SUDO=sudo
+fi
+echo "install-deps: installing ${missing[*]}"
+export DEBIAN_FRONTEND=noninteractive
+$SUDO apt-get update -q
+$SUDO apt-get install -y -q --no-install-recommends "${missing[@]}"

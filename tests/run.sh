@@ -1,0 +1,25 @@
+#!/usr/bin/env bash
+# Builds and runs the whole test suite twice: a Release build (with the benchmarks and examples, so they are known
+# to compile) and an AddressSanitizer + UndefinedBehaviorSanitizer build. Build trees: build/ and build-sanitize/.
+# Usage: bash tests/run.sh            (from the repository root; needs the packages of install-deps.sh)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+jobs=$(nproc)
+generator=()
+command -v ninja >/dev/null && generator=(-G Ninja)
+
+run_suite() {
+  local dir=$1; shift
+  mkdir -p "$dir"
+  echo "== configure $dir ($*)"
+  cmake -S . -B "$dir" "${generator[@]}" "$@" >"$dir/configure.log" 2>&1 || { cat "$dir/configure.log"; exit 1; }
+  echo "== build $dir"
+  cmake --build "$dir" -j "$jobs"
+  echo "== test $dir"
+  ctest --test-dir "$dir" --output-on-failure -j "$jobs"
+}
+
+run_suite build -DCMAKE_BUILD_TYPE=Release
+ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
+  run_suite build-sanitize -DCMAKE_BUILD_TYPE=RelWithDebInfo -DFREEMO_SANITIZE=ON -DFREEMO_BUILD_BENCHMARKS=OFF
+echo "== all tests passed in both configurations"
