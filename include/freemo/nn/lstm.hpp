@@ -1,0 +1,195 @@
+// LSTM<In, H>: one unidirectional LSTM layer with biases, as torch.nn.LSTM(In, H) (num_layers=1, batch_first=False).
+//
+//   i = sigmoid(W_ii x + b_ii + W_hi h + b_hi)      gates in PyTorch's order i, f, g, o (rows of weight_ih_l0 etc.)
+//   f = sigmoid(W_if x + b_if + W_hf h + b_hf)
+//   g = tanh   (W_ig x + b_ig + W_hg h + b_hg)
+//   o = sigmoid(W_io x + b_io + W_ho h + b_ho)
+//   c' = f * c + i * g,   h' = o * tanh(c')
+//
+// x (T, B, In) time-major; y (T, B, H) holds every h_t. The Layer-contract forward starts from zeros; the extended
+// forward takes an initial (h0, c0) and returns the final (h_T, c_T), and the extended backward takes the gradient
+// of the loss w.r.t. that final state and returns it w.r.t. the initial state (full backpropagation through time).
+// FreeMo paper model (Oct-2021 nets/seq_encoder.py, seq_decoder.py): LSTM(108, 1024) encoder, LSTM(512, 1024)
+// decoder started from (h0, c0).
+#pragma once
+
+#include <array>
+#include <cstddef>
+#include <string>
+
+#include "freemo/nn/recurrent.hpp"
+
+namespace freemo::nn {
+
+template <std::size_t In, std::size_t H, class T = float>
+struct LSTM {
+  static_assert(In > 0 && H > 0, "freemo::nn::LSTM: In and H must be positive");
+  using scalar_type = T;
+  using core = detail::RecurrentCore<In, H, 4, T>;
+  static constexpr std::size_t input_size = In;
+  static constexpr std::size_t hidden_size = H;
+  static constexpr std::size_t parameter_count = core::parameter_count;
+
+  /// What forward keeps for backward; every tensor keeps its memory across calls of the same size.
+  struct workspace_type {
+    Tensor<T> gates;      ///< (T*B, 4H) activated gates i, f, g, o of every step
+    Tensor<T> cell;       ///< ((T+1)*B, H): c_0 (the initial cell) then c_1 .. c_T
+    Tensor<T> tanh_cell;  ///< (T*B, H) tanh(c_t)
+    Tensor<T> h0;         ///< (B, H) the initial hidden state
+    bool zero_h0 = true;  ///< h0 was not given: the first step skips its W_hh product
+    Tensor<T> dgates;     ///< (T*B, 4H) backward: gradient w.r.t. the gate pre-activations
+    Tensor<T> dh, dc;     ///< (B, H) backward: running gradients w.r.t. h_t and c_t
+  };
+
+  static std::string type_name() { return "LSTM<" + std::to_string(In) + "," + std::to_string(H) + ">"; }
+
+  void describe(ParameterTable& table, const Scope& scope) const { core::describe(table, scope); }
+  void initialize(T* params, T*, Rng& rng) const { core::initialize(params, rng); }
+
+  /// Layer contract: zero initial state, the final state is not returned.
+  void forward(const Context& ctx, Weights<T> w, const Tensor<T>& x, Tensor<T>& y, workspace_type& ws) const {
+    forward(ctx, w, x, nullptr, y, nullptr, ws);
+  }
+
+  /// y = all hidden states from `initial` (null: zeros; h and c each (B, H), an empty member counts as zeros);
+  /// `final_state` (when not null) receives (h_T, c_T). With T = 0 the final state is the initial one.
+  void forward(const Context&, Weights<T> w, const Tensor<T>& x, const RecurrentState<T>* initial, Tensor<T>& y,
+               RecurrentState<T>* final_state, workspace_type& ws) const {
+    static const std::string who = type_name();
+    const auto [steps, batch] = core::check_input(who, x);
+    if (initial) {
+      core::check_state(who, "initial h", initial->h, batch);
+      core::check_state(who, "initial c", initial->c, batch);
+    }
+    const auto B = static_cast<Eigen::Index>(batch);
+    const auto nH = static_cast<Eigen::Index>(H);
+    const T* p = w.params;
+    detail::ensure_dims(y, std::array<std::size_t, 3>{steps, batch, H});
+    detail::ensure_dims(ws.gates, std::array<std::size_t, 2>{steps * batch, 4 * H});
+    detail::ensure_dims(ws.cell, std::array<std::size_t, 2>{(steps + 1) * batch, H});
+    detail::ensure_dims(ws.tanh_cell, std::array<std::size_t, 2>{steps * batch, H});
+    detail::ensure_dims(ws.h0, std::array<std::size_t, 2>{batch, H});
+    auto H0 = as_matrix(ws.h0);
+    auto C = as_matrix(ws.cell);
+    ws.zero_h0 = !(initial && detail::state_given(initial->h));
+    if (ws.zero_h0)
+      H0.setZero();
+    else
+      H0 = as_matrix(initial->h);
+    if (initial && detail::state_given(initial->c))
+      C.topRows(B) = as_matrix(initial->c);
+    else
+      C.topRows(B).setZero();
+
+    core::input_projection(p, x, ws.gates, 4 * H);  // all four hidden biases are plain sums: fold them all
+    auto A = as_matrix(ws.gates);
+    auto Y = as_matrix(y);
+    auto TC = as_matrix(ws.tanh_cell);
+    const auto Whh = core::weight_hh(p);
+    using Arr = detail::ArrayMap<T>;
+    for (std::size_t t = 0; t < steps; ++t) {
+      const auto r0 = static_cast<Eigen::Index>(t) * B;
+      auto At = A.middleRows(r0, B);
+      if (t > 0)
+        detail::times_transposed(At, Y.middleRows(r0 - B, B), Whh, true);
+      else if (!ws.zero_h0)
+        detail::times_transposed(At, H0, Whh, true);
+      for (Eigen::Index b = 0; b < B; ++b) {
+        Arr a(At.row(b).data(), 4 * nH);
+        a.head(2 * nH) = a.head(2 * nH).logistic();  // i, f
+        a.segment(2 * nH, nH) = a.segment(2 * nH, nH).tanh();
+        a.tail(nH) = a.tail(nH).logistic();
+        Arr c(C.row(r0 + B + b).data(), nH);
+        Arr tc(TC.row(r0 + b).data(), nH);
+        c = a.segment(nH, nH) * Arr(C.row(r0 + b).data(), nH) + a.head(nH) * a.segment(2 * nH, nH);
+        tc = c.tanh();
+        Arr(Y.row(r0 + b).data(), nH) = a.tail(nH) * tc;
+      }
+    }
+    if (final_state) {
+      detail::ensure_dims(final_state->h, std::array<std::size_t, 2>{batch, H});
+      detail::ensure_dims(final_state->c, std::array<std::size_t, 2>{batch, H});
+      if (steps)
+        as_matrix(final_state->h) = Y.bottomRows(B);
+      else
+        as_matrix(final_state->h) = H0;
+      as_matrix(final_state->c) = C.bottomRows(B);
+    }
+  }
+
+  /// Layer contract: no gradient w.r.t. the final state, none returned for the (zero) initial state.
+  void backward(Weights<T> w, T* grads, const Tensor<T>& x, const Tensor<T>& y, const Tensor<T>& gy, Tensor<T>* gx,
+                workspace_type& ws) const {
+    backward(w, grads, x, y, gy, nullptr, gx, nullptr, ws);
+  }
+
+  /// Backpropagation through time after `forward(x) -> y` with the same workspace. gy always has y's shape (T, B, H)
+  /// (pass zeros when the loss does not read y). `grad_final` is d(loss)/d(h_T, c_T) beyond what gy[T-1] already
+  /// carries (null or empty members: zero). Parameter gradients accumulate into `grads`; `*gx` and `*grad_initial`
+  /// (d(loss)/d(h0, c0)) are written when not null.
+  void backward(Weights<T> w, T* grads, const Tensor<T>& x, const Tensor<T>& y, const Tensor<T>& gy,
+                const RecurrentState<T>* grad_final, Tensor<T>* gx, RecurrentState<T>* grad_initial,
+                workspace_type& ws) const {
+    static const std::string who = type_name();
+    core::check_backward(who, x, y, gy, ws.gates.dimension() == 2 ? ws.gates.shape()[0] : 0);
+    const std::size_t steps = x.shape()[0], batch = x.shape()[1];
+    if (grad_final) {
+      core::check_state(who, "final h gradient", grad_final->h, batch);
+      core::check_state(who, "final c gradient", grad_final->c, batch);
+    }
+    const T* p = w.params;
+    detail::ensure_dims(ws.dgates, std::array<std::size_t, 2>{steps * batch, 4 * H});
+    detail::ensure_dims(ws.dh, std::array<std::size_t, 2>{batch, H});
+    detail::ensure_dims(ws.dc, std::array<std::size_t, 2>{batch, H});
+    auto DH = as_matrix(ws.dh);
+    auto DC = as_matrix(ws.dc);
+    if (grad_final && detail::state_given(grad_final->h))
+      DH = as_matrix(grad_final->h);
+    else
+      DH.setZero();
+    if (grad_final && detail::state_given(grad_final->c))
+      DC = as_matrix(grad_final->c);
+    else
+      DC.setZero();
+
+    const auto B = static_cast<Eigen::Index>(batch);
+    const auto A = as_matrix(ws.gates);
+    const auto C = as_matrix(ws.cell);
+    const auto TC = as_matrix(ws.tanh_cell);
+    const auto GY = as_matrix(gy);
+    auto D = as_matrix(ws.dgates);
+    const auto Whh = core::weight_hh(p);
+    for (std::size_t t = steps; t-- > 0;) {
+      const auto r0 = static_cast<Eigen::Index>(t) * B;
+      for (Eigen::Index b = 0; b < B; ++b) {
+        const T* a = A.row(r0 + b).data();
+        const T* cp = C.row(r0 + b).data();  // c_{t-1}
+        const T* tc = TC.row(r0 + b).data();
+        const T* g_out = GY.row(r0 + b).data();
+        T* d = D.row(r0 + b).data();
+        T* dh = DH.row(b).data();
+        T* dc = DC.row(b).data();
+        for (std::size_t j = 0; j < H; ++j) {  // plain loop: the compiler vectorises it
+          const T i = a[j], f = a[H + j], g = a[2 * H + j], o = a[3 * H + j];
+          const T dhv = g_out[j] + dh[j];
+          const T dcv = dc[j] + dhv * o * (T(1) - tc[j] * tc[j]);
+          d[j] = dcv * g * i * (T(1) - i);
+          d[H + j] = dcv * cp[j] * f * (T(1) - f);
+          d[2 * H + j] = dcv * i * (T(1) - g * g);
+          d[3 * H + j] = dhv * tc[j] * o * (T(1) - o);
+          dc[j] = dcv * f;
+        }
+      }
+      if (t > 0 || grad_initial) detail::times(DH, D.middleRows(r0, B), Whh, false);
+    }
+    if (grad_initial) {
+      detail::ensure_dims(grad_initial->h, std::array<std::size_t, 2>{batch, H});
+      detail::ensure_dims(grad_initial->c, std::array<std::size_t, 2>{batch, H});
+      as_matrix(grad_initial->h) = DH;
+      as_matrix(grad_initial->c) = DC;
+    }
+    core::parameter_gradients(p, grads, x, y, ws.zero_h0 ? nullptr : ws.h0.data(), ws.dgates, ws.dgates, gx);
+  }
+};
+
+}  // namespace freemo::nn

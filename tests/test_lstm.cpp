@@ -1,0 +1,390 @@
+// LSTM: parameter layout, forward against a plain-loop implementation, gradients (Layer-contract and extended form,
+// including the initial state and the final-state gradient), workspace reuse and shape errors.
+#include <doctest/doctest.h>
+
+#include <cmath>
+#include <span>
+#include <vector>
+#include <xtensor/xview.hpp>
+
+#include "freemo/nn/gradcheck.hpp"
+#include "freemo/nn/lstm.hpp"
+#include "freemo/nn/model.hpp"
+
+using namespace freemo;
+using namespace freemo::nn;
+
+namespace {
+
+constexpr std::size_t In = 3, Hd = 4, Steps = 5, Batch = 2;
+using L = LSTM<In, Hd, double>;
+
+Tensor<double> random_tensor(const Shape& shape, Rng& rng, double scale = 1.0) {
+  Tensor<double> t = Tensor<double>::from_shape(shape);
+  for (auto& v : t) v = scale * rng.normal();
+  return t;
+}
+
+double sig(double v) { return 1.0 / (1.0 + std::exp(-v)); }
+
+struct NaiveResult {
+  Tensor<double> y, h, c;
+};
+
+// torch.nn.LSTM written out per step, per gate, per unit, reading the parameters by their PyTorch names.
+NaiveResult naive_lstm(const Model<L>& m, const Tensor<double>& x, const Tensor<double>* h0, const Tensor<double>* c0) {
+  const auto wih = m.parameter("weight_ih_l0").values, whh = m.parameter("weight_hh_l0").values;
+  const auto bih = m.parameter("bias_ih_l0").values, bhh = m.parameter("bias_hh_l0").values;
+  const std::size_t T = x.shape()[0], B = x.shape()[1];
+  NaiveResult r;
+  r.y = Tensor<double>::from_shape({T, B, Hd});
+  r.h = Tensor<double>::from_shape({B, Hd});
+  r.c = Tensor<double>::from_shape({B, Hd});
+  for (std::size_t b = 0; b < B; ++b)
+    for (std::size_t j = 0; j < Hd; ++j) {
+      r.h(b, j) = h0 ? (*h0)(b, j) : 0.0;
+      r.c(b, j) = c0 ? (*c0)(b, j) : 0.0;
+    }
+  for (std::size_t t = 0; t < T; ++t) {
+    Tensor<double> hn = r.h, cn = r.c;
+    for (std::size_t b = 0; b < B; ++b)
+      for (std::size_t j = 0; j < Hd; ++j) {
+        double pre[4];
+        for (std::size_t g = 0; g < 4; ++g) {
+          const std::size_t row = g * Hd + j;
+          double s = bih[row] + bhh[row];
+          for (std::size_t k = 0; k < In; ++k) s += wih[row * In + k] * x(t, b, k);
+          for (std::size_t k = 0; k < Hd; ++k) s += whh[row * Hd + k] * r.h(b, k);
+          pre[g] = s;
+        }
+        const double i = sig(pre[0]), f = sig(pre[1]), g = std::tanh(pre[2]), o = sig(pre[3]);
+        cn(b, j) = f * r.c(b, j) + i * g;
+        hn(b, j) = o * std::tanh(cn(b, j));
+        r.y(t, b, j) = hn(b, j);
+      }
+    r.h = hn;
+    r.c = cn;
+  }
+  return r;
+}
+
+double max_abs_diff(const Tensor<double>& a, const Tensor<double>& b) {
+  REQUIRE(a.shape() == b.shape());
+  double m = 0;
+  for (std::size_t i = 0; i < a.size(); ++i) m = std::max(m, std::abs(a.data()[i] - b.data()[i]));
+  return m;
+}
+
+double dot(const Tensor<double>& a, const Tensor<double>& b) {
+  double s = 0;
+  for (std::size_t i = 0; i < a.size(); ++i) s += a.data()[i] * b.data()[i];
+  return s;
+}
+
+}  // namespace
+
+TEST_CASE("LSTM parameters have torch.nn.LSTM names, shapes, order and initialisation") {
+  static_assert(Layer<LSTM<108, 1024>>);
+  static_assert(L::parameter_count == 4 * Hd * In + 4 * Hd * Hd + 8 * Hd);
+  CHECK(LSTM<108, 1024>::type_name() == "LSTM<108,1024>");
+  Model<LSTM<8, 16, double>> m(LSTM<8, 16, double>{}, 3);
+  const auto& p = m.table().parameters;
+  REQUIRE(p.size() == 4);
+  CHECK(p[0].name == "weight_ih_l0");
+  CHECK(p[0].shape == Shape{64, 8});
+  CHECK(p[0].offset == 0);
+  CHECK(p[1].name == "weight_hh_l0");
+  CHECK(p[1].shape == Shape{64, 16});
+  CHECK(p[1].offset == 64 * 8);
+  CHECK(p[2].name == "bias_ih_l0");
+  CHECK(p[2].shape == Shape{64});
+  CHECK(p[2].offset == 64 * 8 + 64 * 16);
+  CHECK(p[3].name == "bias_hh_l0");
+  CHECK(p[3].offset == 64 * 8 + 64 * 16 + 64);
+  // U(-1/sqrt(16), 1/sqrt(16)) for every parameter, biases included.
+  double lo = 1, hi = -1;
+  for (double v : m.parameters()) lo = std::min(lo, v), hi = std::max(hi, v);
+  CHECK(lo >= -0.25);
+  CHECK(hi <= 0.25);
+  CHECK(lo < -0.24);
+  CHECK(hi > 0.24);
+  double blo = 1;
+  for (double v : m.parameter("bias_hh_l0").values) blo = std::min(blo, std::abs(v));
+  CHECK(blo < 0.25);
+}
+
+TEST_CASE("LSTM forward matches a plain-loop LSTM, with and without an initial state") {
+  Model<L> m(L{}, 11);
+  for (auto& v : m.parameters()) v *= 3.0;  // larger weights: saturating gates are exercised too
+  Rng rng(4);
+  for (std::size_t batch : {std::size_t{1}, Batch}) {
+    CAPTURE(batch);
+    const Tensor<double> x = random_tensor({Steps, batch, In}, rng);
+    workspace_t<L> ws;
+    Tensor<double> y;
+    m.forward({}, x, y, ws);
+    const NaiveResult ref0 = naive_lstm(m, x, nullptr, nullptr);
+    CHECK(max_abs_diff(y, ref0.y) < 1e-12);
+
+    RecurrentState<double> init{random_tensor({batch, Hd}, rng), random_tensor({batch, Hd}, rng)};
+    RecurrentState<double> fin;
+    m.net().forward({}, m.weights(), x, &init, y, &fin, ws);
+    const NaiveResult ref = naive_lstm(m, x, &init.h, &init.c);
+    CHECK(max_abs_diff(y, ref.y) < 1e-12);
+    CHECK(max_abs_diff(fin.h, ref.h) < 1e-12);
+    CHECK(max_abs_diff(fin.c, ref.c) < 1e-12);
+    // The final h is the last output.
+    for (std::size_t b = 0; b < batch; ++b)
+      for (std::size_t j = 0; j < Hd; ++j) CHECK(fin.h(b, j) == y(Steps - 1, b, j));
+
+    // The state carries over: two calls on halves equal one call on the whole sequence.
+    const Tensor<double> x1 = xt::view(x, xt::range(0, 2), xt::all(), xt::all());
+    const Tensor<double> x2 = xt::view(x, xt::range(2, Steps), xt::all(), xt::all());
+    RecurrentState<double> mid, end;
+    Tensor<double> y1, y2;
+    m.net().forward({}, m.weights(), x1, &init, y1, &mid, ws);
+    m.net().forward({}, m.weights(), x2, &mid, y2, &end, ws);
+    CHECK(max_abs_diff(end.h, ref.h) < 1e-12);
+    CHECK(max_abs_diff(end.c, ref.c) < 1e-12);
+  }
+}
+
+TEST_CASE("LSTM in float agrees with the double reference") {
+  Model<L> md(L{}, 2);
+  Model<LSTM<In, Hd, float>> mf(LSTM<In, Hd, float>{}, 2);
+  for (std::size_t i = 0; i < L::parameter_count; ++i) mf.parameters()[i] = static_cast<float>(md.parameters()[i] * 4);
+  for (auto& v : md.parameters()) v *= 4;
+  Rng rng(8);
+  const Tensor<double> x = random_tensor({7, 3, In}, rng, 2.0);
+  const Tensor<float> xf = xt::cast<float>(x);
+  Tensor<float> yf;
+  workspace_t<LSTM<In, Hd, float>> ws;
+  mf.forward({}, xf, yf, ws);
+  const NaiveResult ref = naive_lstm(md, x, nullptr, nullptr);
+  double err = 0;
+  for (std::size_t i = 0; i < yf.size(); ++i) err = std::max(err, std::abs(yf.data()[i] - ref.y.data()[i]));
+  CHECK(err < 1e-5);
+}
+
+TEST_CASE("LSTM passes the Layer-contract gradient check") {
+  for (std::size_t batch : {std::size_t{1}, Batch}) {
+    CAPTURE(batch);
+    auto r = gradcheck(L{}, {Steps, batch, In});
+    INFO(r);
+    CHECK(r.passed);
+    CHECK(r.checked == Steps * batch * In + L::parameter_count);
+  }
+}
+
+TEST_CASE("LSTM extended backward: initial-state, final-state, input and parameter gradients") {
+  for (std::size_t batch : {std::size_t{1}, Batch}) {
+    CAPTURE(batch);
+    Model<L> m(L{}, 5);
+    Rng rng(17);
+    for (auto& v : m.parameters()) v += 0.2 * rng.normal();
+    Tensor<double> x = random_tensor({Steps, batch, In}, rng);
+    const Tensor<double> h0 = random_tensor({batch, Hd}, rng), c0 = random_tensor({batch, Hd}, rng);
+    const Tensor<double> gy = random_tensor({Steps, batch, Hd}, rng);
+    const RecurrentState<double> gfinal{random_tensor({batch, Hd}, rng), random_tensor({batch, Hd}, rng)};
+    const L layer;
+
+    // loss = sum(y * gy) + sum(h_T * gh) + sum(c_T * gc)
+    auto loss = [&](std::span<const double> params, const Tensor<double>& in, const RecurrentState<double>& s0) {
+      Tensor<double> y;
+      RecurrentState<double> fin;
+      workspace_t<L> ws;
+      layer.forward({}, Weights<double>{params.data()}, in, &s0, y, &fin, ws);
+      return dot(y, gy) + dot(fin.h, gfinal.h) + dot(fin.c, gfinal.c);
+    };
+
+    RecurrentState<double> s0{h0, c0}, fin, ginit;
+    Tensor<double> y, gx;
+    workspace_t<L> ws;
+    layer.forward({}, m.weights(), x, &s0, y, &fin, ws);
+    std::vector<double> grads(L::parameter_count, 0.0);
+    layer.backward(m.weights(), grads.data(), x, y, gy, &gfinal, &gx, &ginit, ws);
+    REQUIRE(ginit.h.shape() == h0.shape());
+    REQUIRE(ginit.c.shape() == c0.shape());
+
+    // initial state: v = [h0, c0] flattened
+    std::vector<double> v, gv;
+    for (double a : h0) v.push_back(a);
+    for (double a : c0) v.push_back(a);
+    for (double a : ginit.h) gv.push_back(a);
+    for (double a : ginit.c) gv.push_back(a);
+    const std::span<const double> pspan(m.parameters().data(), L::parameter_count);
+    auto r_state = check_gradient(
+        [&](std::span<const double> s) {
+          RecurrentState<double> st{Tensor<double>::from_shape({batch, Hd}), Tensor<double>::from_shape({batch, Hd})};
+          std::copy(s.begin(), s.begin() + static_cast<std::ptrdiff_t>(batch * Hd), st.h.begin());
+          std::copy(s.begin() + static_cast<std::ptrdiff_t>(batch * Hd), s.end(), st.c.begin());
+          return loss(pspan, x, st);
+        },
+        v, gv, "h0c0");
+    INFO(r_state);
+    CHECK(r_state.passed);
+    CHECK(r_state.checked == 2 * batch * Hd);
+
+    std::vector<double> xv(x.begin(), x.end()), gxv(gx.begin(), gx.end());
+    auto r_x = check_gradient(
+        [&](std::span<const double> s) {
+          Tensor<double> xi = x;
+          std::copy(s.begin(), s.end(), xi.begin());
+          return loss(pspan, xi, s0);
+        },
+        xv, gxv, "x");
+    INFO(r_x);
+    CHECK(r_x.passed);
+
+    std::vector<double> pv(pspan.begin(), pspan.end());
+    auto r_p = check_gradient([&](std::span<const double> s) { return loss(s, x, s0); }, pv, grads, "params");
+    INFO(r_p);
+    CHECK(r_p.passed);
+
+    // Gradients accumulate: a second backward doubles them; gx and grad_initial are written, not added.
+    std::vector<double> twice = grads;
+    RecurrentState<double> ginit2;
+    Tensor<double> gx2;
+    layer.backward(m.weights(), twice.data(), x, y, gy, &gfinal, &gx2, &ginit2, ws);
+    for (std::size_t i = 0; i < grads.size(); ++i) CHECK(twice[i] == doctest::Approx(2 * grads[i]).epsilon(1e-12));
+    CHECK(max_abs_diff(gx2, gx) == 0.0);
+    CHECK(max_abs_diff(ginit2.h, ginit.h) == 0.0);
+  }
+}
+
+TEST_CASE("LSTM: a missing final-state gradient is zero, a missing initial state is zero") {
+  Model<L> m(L{}, 6);
+  Rng rng(3);
+  const Tensor<double> x = random_tensor({Steps, Batch, In}, rng);
+  const Tensor<double> gy = random_tensor({Steps, Batch, Hd}, rng);
+  const L layer;
+  workspace_t<L> ws;
+  Tensor<double> y, gx_a, gx_b;
+  std::vector<double> ga(L::parameter_count, 0.0), gb(L::parameter_count, 0.0);
+  layer.forward({}, m.weights(), x, y, ws);
+  layer.backward(m.weights(), ga.data(), x, y, gy, &gx_a, ws);
+  // Explicit zero initial state, empty final-state gradient members, and the initial-state gradient requested.
+  RecurrentState<double> zero{xt::zeros<double>({Batch, Hd}), xt::zeros<double>({Batch, Hd})};
+  RecurrentState<double> empty_grad, ginit;
+  layer.forward({}, m.weights(), x, &zero, y, nullptr, ws);
+  layer.backward(m.weights(), gb.data(), x, y, gy, &empty_grad, &gx_b, &ginit, ws);
+  CHECK(max_abs_diff(gx_a, gx_b) < 1e-14);
+  for (std::size_t i = 0; i < ga.size(); ++i) CHECK(ga[i] == doctest::Approx(gb[i]).epsilon(1e-12));
+
+  // The zero-initial-state gradient w.r.t. h0 checked by central differences (loss = sum(y * gy)).
+  std::vector<double> v(2 * Batch * Hd, 0.0), gv;
+  for (double a : ginit.h) gv.push_back(a);
+  for (double a : ginit.c) gv.push_back(a);
+  auto r = check_gradient(
+      [&](std::span<const double> s) {
+        RecurrentState<double> st{Tensor<double>::from_shape({Batch, Hd}), Tensor<double>::from_shape({Batch, Hd})};
+        std::copy(s.begin(), s.begin() + Batch * Hd, st.h.begin());
+        std::copy(s.begin() + Batch * Hd, s.end(), st.c.begin());
+        Tensor<double> out;
+        workspace_t<L> w2;
+        layer.forward({}, m.weights(), x, &st, out, nullptr, w2);
+        return dot(out, gy);
+      },
+      v, gv, "h0c0");
+  INFO(r);
+  CHECK(r.passed);
+}
+
+TEST_CASE("LSTM with zero time steps passes the state through") {
+  Model<L> m(L{}, 1);
+  Rng rng(2);
+  const Tensor<double> x = Tensor<double>::from_shape({0, Batch, In});
+  RecurrentState<double> init{random_tensor({Batch, Hd}, rng), random_tensor({Batch, Hd}, rng)}, fin, ginit;
+  Tensor<double> y, gx;
+  workspace_t<L> ws;
+  m.net().forward({}, m.weights(), x, &init, y, &fin, ws);
+  CHECK(y.shape() == std::vector<std::size_t>{0, Batch, Hd});
+  CHECK(max_abs_diff(fin.h, init.h) == 0.0);
+  CHECK(max_abs_diff(fin.c, init.c) == 0.0);
+  std::vector<double> grads(L::parameter_count, 0.0);
+  m.net().backward(m.weights(), grads.data(), x, y, y, &init, &gx, &ginit, ws);
+  CHECK(max_abs_diff(ginit.h, init.h) == 0.0);
+  CHECK(max_abs_diff(ginit.c, init.c) == 0.0);
+  for (double g : grads) CHECK(g == 0.0);
+}
+
+TEST_CASE("LSTM reuses its workspace memory across calls of the same size") {
+  Model<LSTM<6, 8>> m;
+  Tensor<float> x = xt::ones<float>({4, 3, 6}), y, gx;
+  workspace_t<LSTM<6, 8>> ws;
+  m.forward({}, x, y, ws);
+  m.backward(x, y, y, &gx, ws);
+  const float* gates = ws.gates.data();
+  const float* dgates = ws.dgates.data();
+  const float* out = y.data();
+  for (int k = 0; k < 3; ++k) {
+    m.forward({}, x, y, ws);
+    m.backward(x, y, y, &gx, ws);
+  }
+  CHECK(ws.gates.data() == gates);
+  CHECK(ws.dgates.data() == dgates);
+  CHECK(y.data() == out);
+}
+
+TEST_CASE("LSTM shape errors name the layer and the shapes") {
+  Model<LSTM<3, 4>> m;
+  workspace_t<LSTM<3, 4>> ws;
+  Tensor<float> y;
+  auto message = [&](auto&& call) -> std::string {
+    try {
+      call();
+    } catch (const shape_error& e) {
+      return e.what();
+    }
+    return "no shape_error";
+  };
+  const std::string wrong_in = message([&] {
+    Tensor<float> x = xt::zeros<float>({5, 2, 7});
+    m.forward({}, x, y, ws);
+  });
+  CHECK(wrong_in.find("LSTM<3,4>") != std::string::npos);
+  CHECK(wrong_in.find("(5, 2, 7)") != std::string::npos);
+  CHECK(wrong_in.find("(*, *, 3)") != std::string::npos);
+
+  const std::string wrong_rank = message([&] {
+    Tensor<float> x = xt::zeros<float>({2, 3});
+    m.forward({}, x, y, ws);
+  });
+  CHECK(wrong_rank.find("LSTM<3,4>") != std::string::npos);
+  CHECK(wrong_rank.find("(2, 3)") != std::string::npos);
+
+  Tensor<float> x = xt::zeros<float>({5, 2, 3});
+  const std::string wrong_h0 = message([&] {
+    RecurrentState<float> s{xt::zeros<float>({3, 4}), xt::zeros<float>({2, 4})};
+    m.net().forward({}, m.weights(), x, &s, y, nullptr, ws);
+  });
+  CHECK(wrong_h0.find("LSTM<3,4>") != std::string::npos);
+  CHECK(wrong_h0.find("initial h") != std::string::npos);
+  CHECK(wrong_h0.find("(3, 4)") != std::string::npos);
+  CHECK(wrong_h0.find("(2, 4)") != std::string::npos);
+
+  const std::string wrong_c0 = message([&] {
+    RecurrentState<float> s{xt::zeros<float>({2, 4}), xt::zeros<float>({2, 5})};
+    m.net().forward({}, m.weights(), x, &s, y, nullptr, ws);
+  });
+  CHECK(wrong_c0.find("initial c") != std::string::npos);
+  CHECK(wrong_c0.find("(2, 5)") != std::string::npos);
+
+  m.forward({}, x, y, ws);
+  const std::string wrong_gy = message([&] {
+    Tensor<float> gy = xt::zeros<float>({5, 2, 5});
+    m.backward(x, y, gy, nullptr, ws);
+  });
+  CHECK(wrong_gy.find("LSTM<3,4>") != std::string::npos);
+  CHECK(wrong_gy.find("(5, 2, 5)") != std::string::npos);
+
+  const std::string wrong_gfinal = message([&] {
+    RecurrentState<float> g{xt::zeros<float>({2, 4}), xt::zeros<float>({1, 4})};
+    m.net().backward(m.weights(), m.gradients().data(), x, y, y, &g, nullptr, nullptr, ws);
+  });
+  CHECK(wrong_gfinal.find("final c gradient") != std::string::npos);
+
+  // backward on an input the workspace was not filled for
+  Tensor<float> x2 = xt::zeros<float>({6, 2, 3}), y2 = xt::zeros<float>({6, 2, 4});
+  CHECK_THROWS_AS(m.backward(x2, y2, y2, nullptr, ws), value_error);
+}
