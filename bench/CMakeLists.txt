@@ -1,1 +1,10 @@
+# Google Benchmark programs; each lands in <build>/bin. bench/run_layer_benchmarks.py runs them with the PyTorch peer.
+find_package(benchmark REQUIRED)
 
+add_executable(bench_layers bench_layers.cpp)
+target_link_libraries(bench_layers PRIVATE freemo::freemo benchmark::benchmark freemo_project_flags)
+# GCC 12 at -O3 reports a false -Wrestrict inside libstdc++'s `const char* + std::string&&` (GCC bug 105651, fixed
+# in GCC 13) when it inlines the layers' type_name() string building; the code is correct.
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
+  target_compile_options(bench_layers PRIVATE -Wno-restrict)
+endif()
