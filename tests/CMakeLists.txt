@@ -1,8 +1,9 @@
 find_package(doctest REQUIRED)
+find_package(Threads REQUIRED)
 
 # One doctest main, compiled once and linked into every test program.
 add_library(freemo_test_main STATIC test_main.cpp)
-target_link_libraries(freemo_test_main PUBLIC freemo::freemo doctest::doctest freemo_project_flags)
+target_link_libraries(freemo_test_main PUBLIC freemo::freemo doctest::doctest Threads::Threads freemo_project_flags)
 
 set(FREEMO_GOLDEN_DIR "${CMAKE_CURRENT_SOURCE_DIR}/golden")
 
