@@ -55,7 +55,8 @@ inline std::filesystem::path file_path(std::string_view case_name, std::string_v
   return case_dir(case_name) / (std::string(name) + ".npy");
 }
 
-inline constexpr const char* regenerate_hint = "(the goldens are made by: /usr/bin/python3 tests/reference/make_goldens.py)";
+inline constexpr const char* regenerate_hint =
+    "(the goldens are made by: /usr/bin/python3 tests/reference/make_goldens.py)";
 
 /// Loads a float64 golden tensor, failing (by exception) with the file's name when it is missing or unreadable.
 inline Tensor<double> load_double(std::string_view case_name, std::string_view name) {
@@ -289,7 +290,7 @@ void check_buffers(nn::Model<Net>& model, std::string_view case_name, std::strin
 template <class Net>
 void check_layer_case(std::string_view case_name, const Net& net = Net{}, bool training = false) {
   using T = typename Net::scalar_type;
-  INFO("golden case " << case_name << " in " << nn::scalar_name<T>());
+  INFO("golden case " << case_name << " in " << std::string(nn::scalar_name<T>()));
   nn::Model<Net> model(net, 12345);
   load_parameters(model, case_name);
   if constexpr (nn::Model<Net>::buffer_count > 0) load_buffers(model, case_name);

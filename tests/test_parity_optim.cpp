@@ -41,7 +41,7 @@ void check_state(Model<Mlp<T>>& model, const std::string& c, const std::string& 
 /// parameters and optimiser state are compared.
 template <class T, class Opt, class State>
 void run_optimiser_case(const std::string& c, Opt opt, double max_norm, State check_opt_state) {
-  INFO("golden case " << c << " in " << scalar_name<T>());
+  INFO("golden case " << c << " in " << std::string(scalar_name<T>()));
   Model<Mlp<T>> model(Mlp<T>{}, 11);
   load_parameters(model, c);
   const Tensor<T> x = load<T>(c, "input"), target = load<T>(c, "target");
@@ -73,11 +73,12 @@ TEST_CASE_TEMPLATE("parity: 5 Adam steps with clip_grad_norm match torch.optim.A
   const std::string c = "adam_clip";
   optim::AdamOptions o;
   o.lr = 0.01;
-  run_optimiser_case<T>(c, optim::Adam<T>(o), 0.05, [&](Model<Mlp<T>>& m, const optim::Adam<T>& a, const std::string& s) {
+  const auto state = [&](Model<Mlp<T>>& m, const optim::Adam<T>& a, const std::string& s) {
     CHECK(a.step_count() == static_cast<std::uint64_t>(std::stoi(s.substr(4))));
     check_state<T>(m, c, s + "exp_avg.", a.exp_avg());
     check_state<T>(m, c, s + "exp_avg_sq.", a.exp_avg_sq());
-  });
+  };
+  run_optimiser_case<T>(c, optim::Adam<T>(o), 0.05, state);
 }
 
 TEST_CASE_TEMPLATE("parity: 5 Adam steps with amsgrad and weight decay match torch.optim.Adam", T, float, double) {
@@ -89,11 +90,12 @@ TEST_CASE_TEMPLATE("parity: 5 Adam steps with amsgrad and weight decay match tor
   o.eps = 1e-6;
   o.weight_decay = 0.05;
   o.amsgrad = true;
-  run_optimiser_case<T>(c, optim::Adam<T>(o), -1.0, [&](Model<Mlp<T>>& m, const optim::Adam<T>& a, const std::string& s) {
+  const auto state = [&](Model<Mlp<T>>& m, const optim::Adam<T>& a, const std::string& s) {
     check_state<T>(m, c, s + "exp_avg.", a.exp_avg());
     check_state<T>(m, c, s + "exp_avg_sq.", a.exp_avg_sq());
     check_state<T>(m, c, s + "max_exp_avg_sq.", a.max_exp_avg_sq());
-  });
+  };
+  run_optimiser_case<T>(c, optim::Adam<T>(o), -1.0, state);
 }
 
 TEST_CASE_TEMPLATE("parity: 5 SGD-momentum steps with clip_grad_norm match torch.optim.SGD", T, float, double) {
@@ -101,10 +103,11 @@ TEST_CASE_TEMPLATE("parity: 5 SGD-momentum steps with clip_grad_norm match torch
   optim::SGDOptions o;
   o.lr = 0.1;
   o.momentum = 0.9;
-  run_optimiser_case<T>(c, optim::SGD<T>(o), 0.05, [&](Model<Mlp<T>>& m, const optim::SGD<T>& sgd, const std::string& s) {
+  const auto state = [&](Model<Mlp<T>>& m, const optim::SGD<T>& sgd, const std::string& s) {
     CHECK(sgd.has_momentum_buffer());
     check_state<T>(m, c, s + "momentum_buffer.", sgd.momentum_buffer());
-  });
+  };
+  run_optimiser_case<T>(c, optim::SGD<T>(o), 0.05, state);
 }
 
 TEST_CASE_TEMPLATE("parity: clip_grad_norm matches torch.nn.utils.clip_grad_norm_ for L2, L1 and inf", T, float,

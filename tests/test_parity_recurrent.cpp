@@ -24,7 +24,7 @@ template <class Net>
 void check_recurrent_case(const std::string& c, bool with_state) {
   using T = typename Net::scalar_type;
   constexpr bool lstm = std::is_same_v<Net, LSTM<Net::input_size, Net::hidden_size, T>>;
-  INFO("golden case " << c << " in " << scalar_name<T>());
+  INFO("golden case " << c << " in " << std::string(scalar_name<T>()));
   Model<Net> model(Net{}, 3);
   load_parameters(model, c);
   const Tensor<T> x = load<T>(c, "input");
