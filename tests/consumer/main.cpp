@@ -1,16 +1,20 @@
-// Uses the installed kit: compose a network, run it, check a gradient.
-#include <freemo/nn/activation.hpp>
-#include <freemo/nn/gradcheck.hpp>
-#include <freemo/nn/linear.hpp>
-#include <freemo/nn/model.hpp>
-#include <freemo/nn/sequential.hpp>
-#include <freemo/version.hpp>
+// Uses the installed kit through its umbrella header: compose a network, check its gradients, save and load it.
+#include <freemo/freemo.hpp>
+#include <filesystem>
 #include <iostream>
 
 int main() {
-  using Net = freemo::nn::Sequential<freemo::nn::Linear<4, 8, double>, freemo::nn::Tanh<double>,
-                                     freemo::nn::Linear<8, 2, double>>;
-  const auto result = freemo::nn::gradcheck(Net{}, {3, 4});
+  using namespace freemo::nn;
+  using Net = Sequential<Conv1d<2, 4, 3, 1, 1, PadMode::reflect, double>, Tanh<double>, LayerNorm<6, double>>;
+  const auto result = gradcheck(Net{}, {2, 2, 6});
   std::cout << "freemo " << freemo::version_string << ": " << result << "\n";
-  return result ? 0 : 1;
+
+  Model<Net> model(Net{}, 1), copy(Net{}, 2);
+  const auto path = std::filesystem::temp_directory_path() / "freemo-consumer.freemo";
+  freemo::io::save(model, path);
+  freemo::io::load(copy, path);
+  std::filesystem::remove(path);
+  const bool same = std::equal(model.parameters().begin(), model.parameters().end(), copy.parameters().begin());
+  std::cout << "checkpoint round trip: " << (same ? "identical" : "DIFFERENT") << "\n";
+  return result && same ? 0 : 1;
 }
