@@ -3,6 +3,7 @@ find_package(CLI11 REQUIRED)
 # bin/freemo: the command-line program.
 add_executable(freemo_cli cli/main.cpp)
 set_target_properties(freemo_cli PROPERTIES OUTPUT_NAME freemo)
+target_include_directories(freemo_cli PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(freemo_cli PRIVATE freemo::freemo CLI11::CLI11 freemo_project_flags)
 
 # A first network trained end to end (docs/getting-started.md).
@@ -29,4 +30,15 @@ if(FREEMO_BUILD_TESTS)
   add_test(NAME cli.inspect_not_a_checkpoint.message COMMAND freemo_cli inspect ${PROJECT_SOURCE_DIR}/LICENSE)
   set_tests_properties(cli.inspect_not_a_checkpoint.message PROPERTIES
                        PASS_REGULAR_EXPRESSION "freemo: checkpoint '.*LICENSE': not a freemo checkpoint")
+endif()
+
+# Tests of further subcommands: each examples/cli/<name>.tests.cmake adds its own (it may use FREEMO_CLI, the
+# program's target name, and FREEMO_SOURCE_DIR).
+if(FREEMO_BUILD_TESTS)
+  set(FREEMO_CLI freemo_cli)
+  set(FREEMO_SOURCE_DIR ${PROJECT_SOURCE_DIR})
+  file(GLOB _freemo_cli_tests CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/cli/*.tests.cmake")
+  foreach(_f IN LISTS _freemo_cli_tests)
+    include("${_f}")
+  endforeach()
 endif()

@@ -1,33 +1,13 @@
-// bin/freemo: the kit's command-line program. Each subcommand is a function below; errors print one line and exit 1.
+// bin/freemo: the kit's command-line program. Each subcommand lives in its own cmd_<name>.hpp; errors print one line
+// and exit 1.
 #include <CLI/CLI.hpp>
-#include <cstdio>
 #include <exception>
 #include <iostream>
 #include <string>
+#include <vector>
 
-#include "freemo/io/checkpoint.hpp"
+#include "cli/cmd_inspect.hpp"
 #include "freemo/version.hpp"
-
-namespace {
-
-/// `freemo inspect FILE`: what a checkpoint holds, after verifying every checksum.
-int inspect(const std::string& path) {
-  const freemo::io::Checkpoint ckpt = freemo::io::load_checkpoint(path);
-  std::cout << "checkpoint " << path << " (format version " << freemo::io::checkpoint_version << ", checksums ok)\n"
-            << "model type: " << ckpt.model_type << "\n";
-  for (const auto& [key, value] : ckpt.metadata) std::cout << "metadata " << key << " = " << value << "\n";
-  std::size_t counts[3] = {0, 0, 0};
-  for (const auto& t : ckpt.tensors) {
-    std::cout << "  " << freemo::io::kind_name(t.kind) << "  " << freemo::io::scalar_type_name(t.scalar) << "  "
-              << freemo::shape_string(t.shape) << "  " << t.name << "\n";
-    counts[static_cast<int>(t.kind)] += t.size();
-  }
-  std::cout << ckpt.tensors.size() << " tensors: " << counts[0] << " parameter values, " << counts[1]
-            << " buffer values, " << counts[2] << " other values\n";
-  return 0;
-}
-
-}  // namespace
 
 int main(int argc, char** argv) {
   CLI::App app{"freemo: co-speech body motion generation from speech (FreeMo, CVPR 2022)", "freemo"};
@@ -35,9 +15,9 @@ int main(int argc, char** argv) {
   app.require_subcommand(0, 1);
   app.footer("Run `freemo <subcommand> --help` for the options of a subcommand.");
 
-  std::string inspect_path;
-  CLI::App* inspect_cmd = app.add_subcommand("inspect", "Show the model type, metadata and tensors of a checkpoint");
-  inspect_cmd->add_option("checkpoint", inspect_path, "Checkpoint file")->required();
+  const std::vector<freemo::cli::Command> commands = {
+      freemo::cli::add_inspect(app),
+  };
 
   try {
     app.parse(argc, argv);
@@ -45,7 +25,8 @@ int main(int argc, char** argv) {
     return app.exit(e);
   }
   try {
-    if (*inspect_cmd) return inspect(inspect_path);
+    for (const auto& c : commands)
+      if (*c.app) return c.run();
   } catch (const std::exception& e) {
     std::cerr << "freemo: " << e.what() << "\n";
     return 1;
