@@ -24,6 +24,10 @@ include(CMakePackageConfigHelpers)
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(xtensor REQUIRED)
 find_package(FFTW3 REQUIRED)
+find_package(SndFile REQUIRED)
+find_package(Soxr REQUIRED)
+find_package(nlohmann_json 3 REQUIRED)
+find_package(Threads REQUIRED)
 
 # ---- the kit: one INTERFACE target ------------------------------------------------------------
 add_library(freemo INTERFACE)
@@ -32,7 +36,8 @@ target_compile_features(freemo INTERFACE cxx_std_20)
 target_include_directories(freemo INTERFACE
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
-target_link_libraries(freemo INTERFACE Eigen3::Eigen xtensor FFTW3::fftw3f FFTW3::fftw3)
+target_link_libraries(freemo INTERFACE Eigen3::Eigen xtensor FFTW3::fftw3f FFTW3::fftw3 SndFile::sndfile Soxr::soxr
+                      nlohmann_json::nlohmann_json Threads::Threads)
 
 install(TARGETS freemo EXPORT freemoTargets)
 install(DIRECTORY include/freemo DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
@@ -48,7 +53,7 @@ write_basic_package_version_file("${PROJECT_BINARY_DIR}/freemoConfigVersion.cmak
   VERSION ${PROJECT_VERSION} COMPATIBILITY SameMinorVersion)
 set(CMAKE_SIZEOF_VOID_P ${FREEMO_SIZEOF_VOID_P})
 install(FILES "${PROJECT_BINARY_DIR}/freemoConfig.cmake" "${PROJECT_BINARY_DIR}/freemoConfigVersion.cmake"
-              cmake/FindFFTW3.cmake DESTINATION ${FREEMO_CMAKE_DIR})
+              cmake/FindFFTW3.cmake cmake/FindSndFile.cmake cmake/FindSoxr.cmake DESTINATION ${FREEMO_CMAKE_DIR})
 
 # ---- the project's own programs ---------------------------------------------------------------
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY "${PROJECT_BINARY_DIR}/bin")

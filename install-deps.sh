@@ -7,10 +7,13 @@ packages=(
   build-essential cmake ninja-build pkg-config   # compiler and build tools
   libeigen3-dev xtensor-dev xtl-dev              # dense math and N-d tensors (.npy I/O)
   libfftw3-dev                                   # FFTs for the audio front end
+  libsndfile1-dev libsoxr-dev                    # decoding and resampling audio
+  nlohmann-json3-dev                             # JSON motion files (OpenPose, FreeMo's official layout)
   libcli11-dev                                   # command-line parsing of bin/freemo
   doctest-dev                                    # unit tests
   libbenchmark-dev                               # micro-benchmarks
-  python3 python3-numpy python3-torch            # PyTorch peer of the benchmarks, golden regeneration
+  python3 python3-numpy python3-torch python3-torchaudio  # benchmark peers, golden regeneration
+  espeak-ng sox pocketsphinx-testdata            # license-clean speech fixtures and their checks
 )
 
 missing=()
