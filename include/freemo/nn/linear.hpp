@@ -52,7 +52,12 @@ struct Linear {
     auto X = as_matrix(x);
     auto GY = as_matrix(gy);
     auto GW = matrix_at(grads + weight_offset, Out, In);
-    GW.noalias() += GY.transpose() * X;
+    if (X.rows() == 1) {
+      // One row: a rank-1 update, row by row. Eigen's GEMM with inner size 1 takes almost twice as long.
+      for (Eigen::Index o = 0; o < GW.rows(); ++o) GW.row(o) += GY(0, o) * X.row(0);
+    } else {
+      GW.noalias() += GY.transpose() * X;
+    }
     if constexpr (Bias) vector_at(grads + bias_offset, Out) += GY.colwise().sum().transpose();
     if (gx) {
       ensure_shape_like(*gx, x);
