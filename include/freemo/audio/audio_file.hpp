@@ -1,0 +1,233 @@
+// Reading speech audio: decode any file libsndfile reads (WAV int16/int24/int32/float/double, FLAC, OGG Vorbis, ...),
+// downmix to mono (mean of the channels) and resample to the configured rate (16 kHz by default) with libsoxr
+// SOXR_HQ (resample.hpp). probe_audio() reads the header only, for `freemo features --info`.
+//
+// Sample scale of every path:
+//   - libsndfile's float reads of integer files are normalised: int16 / 32768, int24 / 2^23, int32 / 2^31, so they
+//     lie in [-1, 1); float and double files give their stored values (nominally [-1, 1], may exceed it).
+//   - Audio::samples hold those values (after the channel mean and the resampling): float in [-1, 1].
+//   - Audio::int16_scale() is the same signal times 32768 (exact for int16 files: the int16 values themselves),
+//     the scale python_speech_features' caller and Kaldi use. The MFCC presets take the [-1, 1] samples and scale
+//     them themselves (mfcc_options.hpp).
+//
+// Errors (never a crash): a missing path or a directory -> io_error; an empty (0-byte) file, a file libsndfile does
+// not recognise, a file with no audio frames, or a truncated file (fewer frames decodable than the header declares,
+// or a decoder error part-way) -> format_error; every message names the file.
+#pragma once
+
+#include <sndfile.h>
+
+#include <cerrno>
+#include <cstdint>
+#include <cstring>
+#include <filesystem>
+#include <memory>
+#include <string>
+#include <system_error>
+#include <vector>
+
+#include "freemo/audio/resample.hpp"
+#include "freemo/core/error.hpp"
+
+namespace freemo::audio {
+
+/// What a file holds, as stored (before downmixing and resampling).
+struct AudioInfo {
+  std::string path;
+  int sample_rate = 0;        ///< Hz
+  int channels = 0;
+  std::int64_t frames = 0;    ///< samples per channel
+  double duration = 0;        ///< seconds, frames / sample_rate
+  std::string container;      ///< short name: "WAV", "FLAC", "OGG", ... (libsndfile major format)
+  std::string sample_format;  ///< short name: "PCM_16", "PCM_24", "PCM_32", "FLOAT", "DOUBLE", "VORBIS", ...
+  std::string container_description;      ///< libsndfile's name, e.g. "WAV (Microsoft)"
+  std::string sample_format_description;  ///< libsndfile's name, e.g. "Signed 16 bit PCM"
+};
+
+/// A decoded mono signal.
+struct Audio {
+  std::vector<float> samples;  ///< mono, [-1, 1] scale (see the top of this file)
+  double sample_rate = 0;      ///< Hz, of `samples`
+  AudioInfo source;            ///< the file as stored
+
+  double duration() const { return sample_rate > 0 ? static_cast<double>(samples.size()) / sample_rate : 0.0; }
+  /// samples * 32768 (int16 scale; exact).
+  std::vector<float> int16_scale() const {
+    std::vector<float> v(samples.size());
+    for (std::size_t i = 0; i < v.size(); ++i) v[i] = samples[i] * 32768.0f;
+    return v;
+  }
+};
+
+struct ReadOptions {
+  double sample_rate = 16000;  ///< resample to this rate; 0 keeps the file's rate
+  ResampleQuality quality = ResampleQuality::high;
+};
+
+namespace detail {
+
+inline std::string major_name(int major) {
+  switch (major) {
+    case SF_FORMAT_WAV: return "WAV";
+    case SF_FORMAT_WAVEX: return "WAVEX";
+    case SF_FORMAT_RF64: return "RF64";
+    case SF_FORMAT_AIFF: return "AIFF";
+    case SF_FORMAT_AU: return "AU";
+    case SF_FORMAT_FLAC: return "FLAC";
+    case SF_FORMAT_OGG: return "OGG";
+    case SF_FORMAT_CAF: return "CAF";
+    case SF_FORMAT_W64: return "W64";
+    case SF_FORMAT_RAW: return "RAW";
+    default: return "OTHER";
+  }
+}
+
+inline std::string subtype_name(int sub) {
+  switch (sub) {
+    case SF_FORMAT_PCM_S8: return "PCM_S8";
+    case SF_FORMAT_PCM_U8: return "PCM_U8";
+    case SF_FORMAT_PCM_16: return "PCM_16";
+    case SF_FORMAT_PCM_24: return "PCM_24";
+    case SF_FORMAT_PCM_32: return "PCM_32";
+    case SF_FORMAT_FLOAT: return "FLOAT";
+    case SF_FORMAT_DOUBLE: return "DOUBLE";
+    case SF_FORMAT_ULAW: return "ULAW";
+    case SF_FORMAT_ALAW: return "ALAW";
+    case SF_FORMAT_VORBIS: return "VORBIS";
+    case SF_FORMAT_OPUS: return "OPUS";
+    default: return "OTHER";
+  }
+}
+
+inline std::string format_description(int format, int command) {
+  SF_FORMAT_INFO fi{};
+  fi.format = format;
+  if (sf_command(nullptr, command, &fi, sizeof(fi)) != 0 || !fi.name) return "";
+  return fi.name;
+}
+
+struct SndfileCloser {
+  void operator()(SNDFILE* f) const {
+    if (f) sf_close(f);
+  }
+};
+using SndfilePtr = std::unique_ptr<SNDFILE, SndfileCloser>;
+
+/// Opens `path` for reading with clear errors for every way it can fail.
+inline SndfilePtr open_sound(const std::filesystem::path& path, SF_INFO& info) {
+  const std::string name = path.string();
+  std::error_code ec;
+  const auto st = std::filesystem::status(path, ec);
+  if (ec || !std::filesystem::exists(st)) {
+    const std::string why = ec && ec != std::errc::no_such_file_or_directory ? ec.message() : "no such file";
+    throw io_error("cannot read audio file '" + name + "': " + why);
+  }
+  if (std::filesystem::is_directory(st)) throw io_error("cannot read audio file '" + name + "': it is a directory");
+  if (std::filesystem::is_regular_file(st)) {
+    const auto size = std::filesystem::file_size(path, ec);
+    if (!ec && size == 0) throw format_error("audio file '" + name + "' is empty (0 bytes)");
+  }
+  info = SF_INFO{};
+  errno = 0;
+  SNDFILE* f = sf_open(name.c_str(), SFM_READ, &info);
+  if (!f) {
+    const int err = sf_error(nullptr);
+    const std::string why = sf_strerror(nullptr);
+    if (err == SF_ERR_SYSTEM) throw io_error("cannot read audio file '" + name + "': " + why);
+    throw format_error("audio file '" + name + "' cannot be decoded: " + why);
+  }
+  SndfilePtr p(f);
+  if (info.channels < 1) throw format_error("audio file '" + name + "' declares no channels");
+  if (info.samplerate < 1) throw format_error("audio file '" + name + "' declares sample rate " +
+                                              std::to_string(info.samplerate));
+  return p;
+}
+
+inline AudioInfo make_info(const std::filesystem::path& path, const SF_INFO& sf) {
+  AudioInfo a;
+  a.path = path.string();
+  a.sample_rate = sf.samplerate;
+  a.channels = sf.channels;
+  a.frames = static_cast<std::int64_t>(sf.frames);
+  a.duration = static_cast<double>(sf.frames) / static_cast<double>(sf.samplerate);
+  a.container = major_name(sf.format & SF_FORMAT_TYPEMASK);
+  a.sample_format = subtype_name(sf.format & SF_FORMAT_SUBMASK);
+  a.container_description = format_description(sf.format & SF_FORMAT_TYPEMASK, SFC_GET_FORMAT_MAJOR);
+  a.sample_format_description = format_description(sf.format & SF_FORMAT_SUBMASK, SFC_GET_FORMAT_SUBTYPE);
+  return a;
+}
+
+/// libsndfile's log for this file contains a warning that the data are shorter than the header says.
+inline bool log_reports_truncation(SNDFILE* f) {
+  char log[4096] = {0};
+  sf_command(f, SFC_GET_LOG_INFO, log, sizeof(log) - 1);
+  const std::string s(log);
+  return s.find("bigger than file size") != std::string::npos || s.find("ruly truncated") != std::string::npos ||
+         s.find("shorter than") != std::string::npos;
+}
+
+}  // namespace detail
+
+/// The header of an audio file: rate, channels, frames, duration, container and sample format.
+inline AudioInfo probe_audio(const std::filesystem::path& path) {
+  SF_INFO sf;
+  auto f = detail::open_sound(path, sf);
+  return detail::make_info(path, sf);
+}
+
+/// Decodes the whole file, averages its channels and resamples to options.sample_rate (see the top of this file).
+inline Audio read_audio(const std::filesystem::path& path, const ReadOptions& options = {}) {
+  if (!(options.sample_rate == 0 || (std::isfinite(options.sample_rate) && options.sample_rate > 0)))
+    throw value_error("freemo::audio::read_audio: target sample rate must be > 0 (or 0 to keep the file's rate)");
+  SF_INFO sf;
+  auto f = detail::open_sound(path, sf);
+  Audio out;
+  out.source = detail::make_info(path, sf);
+  const std::string name = path.string();
+  if (sf.frames <= 0) throw format_error("audio file '" + name + "' holds no audio frames");
+  if (detail::log_reports_truncation(f.get()))
+    throw format_error("audio file '" + name + "' is truncated: its header declares more data than the file holds");
+
+  const auto channels = static_cast<std::size_t>(sf.channels);
+  const auto declared = static_cast<std::size_t>(sf.frames);
+  std::vector<float> mono;
+  mono.reserve(declared);
+  constexpr std::size_t block = 8192;
+  std::vector<float> buf(block * channels);
+  std::size_t total = 0;
+  for (;;) {
+    const sf_count_t got = sf_readf_float(f.get(), buf.data(), static_cast<sf_count_t>(block));
+    if (got < 0) break;
+    if (got == 0) break;
+    const auto g = static_cast<std::size_t>(got);
+    if (channels == 1) {
+      mono.insert(mono.end(), buf.begin(), buf.begin() + static_cast<std::ptrdiff_t>(g));
+    } else {
+      for (std::size_t i = 0; i < g; ++i) {
+        double s = 0;
+        for (std::size_t c = 0; c < channels; ++c) s += buf[i * channels + c];
+        mono.push_back(static_cast<float>(s / static_cast<double>(channels)));
+      }
+    }
+    total += g;
+    if (total > declared) break;
+  }
+  const int err = sf_error(f.get());
+  if (err != SF_ERR_NO_ERROR)
+    throw format_error("audio file '" + name + "' cannot be decoded after " + std::to_string(total) +
+                       " frames: " + sf_strerror(f.get()));
+  if (total != declared)
+    throw format_error("audio file '" + name + "' is truncated: the header declares " + std::to_string(declared) +
+                       " frames, " + std::to_string(total) + " could be decoded");
+
+  out.sample_rate = static_cast<double>(sf.samplerate);
+  if (options.sample_rate > 0 && options.sample_rate != out.sample_rate) {
+    out.samples = resample(mono, out.sample_rate, options.sample_rate, options.quality);
+    out.sample_rate = options.sample_rate;
+  } else {
+    out.samples = std::move(mono);
+  }
+  return out;
+}
+
+}  // namespace freemo::audio
