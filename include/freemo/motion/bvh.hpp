@@ -385,8 +385,13 @@ std::string bvh_text(const Motion<T>& m) {
       order.push_back(i);
       out += ind + (m.skeleton.parents[i] < 0 ? "ROOT " : "JOINT ") + m.skeleton.joints[i] + "\n" + ind + "{\n";
       out += ind + "\tOFFSET";
-      for (std::size_t k = 0; k < 3; ++k) out += " " + detail::number_text(m.frames() ? local(0, i, k) : 0.0);
-      out += "\n" + ind + "\tCHANNELS 3 Xposition Yposition Zposition\n";
+      for (std::size_t k = 0; k < 3; ++k) {
+        out += ' ';  // piecewise appends: `" " + string` trips GCC 12's -Wrestrict (bug 105329)
+        out += detail::number_text(m.frames() ? local(0, i, k) : 0.0);
+      }
+      out += '\n';
+      out += ind;
+      out += "\tCHANNELS 3 Xposition Yposition Zposition\n";
       stack.emplace_back(i, 1);
       for (auto c = children[i].rbegin(); c != children[i].rend(); ++c) stack.emplace_back(*c, 0);
     }

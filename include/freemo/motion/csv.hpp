@@ -46,14 +46,28 @@ std::string csv_text(const Motion<T>& m) {
       throw value_error("CSV export: point name '" + n + "' holds a character CSV columns cannot");
   std::string out = "time";
   for (const auto& n : m.skeleton.joints)
-    for (std::size_t a = 0; a < m.dims(); ++a) out += "," + n + axis[a];
-  for (const auto& n : m.skeleton.joints) out += "," + n + "_conf";
+    for (std::size_t a = 0; a < m.dims(); ++a) {
+      out += ',';  // piecewise appends: `"," + string` trips GCC 12's -Wrestrict (bug 105329)
+      out += n;
+      out += axis[a];
+    }
+  for (const auto& n : m.skeleton.joints) {
+    out += ',';
+    out += n;
+    out += "_conf";
+  }
   out += '\n';
   for (std::size_t f = 0; f < m.frames(); ++f) {
     out += detail::number_text(static_cast<double>(f) / m.fps);
     for (std::size_t p = 0; p < m.points(); ++p)
-      for (std::size_t a = 0; a < m.dims(); ++a) out += "," + detail::number_text(m.at(f, p, a));
-    for (std::size_t p = 0; p < m.points(); ++p) out += "," + detail::number_text(m.conf(f, p));
+      for (std::size_t a = 0; a < m.dims(); ++a) {
+        out += ',';
+        out += detail::number_text(m.at(f, p, a));
+      }
+    for (std::size_t p = 0; p < m.points(); ++p) {
+      out += ',';
+      out += detail::number_text(m.conf(f, p));
+    }
     out += '\n';
   }
   return out;
