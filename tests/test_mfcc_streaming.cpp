@@ -62,11 +62,11 @@ void check_bitwise(const MfccOptions& opt, const std::vector<float>& x, unsigned
 
 TEST_CASE("streamed frames are bitwise identical to the offline ones, padded last frame included") {
   const Audio a = read_audio(fixtures / "speech_b.wav");
-  // Lengths that leave 0, 1 and many samples for the padded last frame, and the full clip.
+  // Lengths that leave 0, 1 and many samples for the padded last frame, and (0) the rest of the clip.
+  for (const std::size_t n : {std::size_t{400}, std::size_t{401}, std::size_t{560}, std::size_t{7777}, std::size_t{0}}) {
+    const std::size_t len = n ? n : a.samples.size() - 3000;
     const std::vector<float> x(a.samples.begin() + 3000,
                                a.samples.begin() + 3000 + static_cast<std::ptrdiff_t>(len));
-    const std::size_t len = n ? n : a.samples.size() - 3000;  // 0: the rest of the clip
-    const std::vector<float> x(a.samples.begin() + 3000, a.samples.begin() + 3000 + static_cast<std::ptrdiff_t>(len));
     for (const char* p : {"psf_paper", "psf_dev", "kaldi"}) {
       check_bitwise<double, double>(MfccOptions::preset(p), x, 1u + unsigned(n));
       check_bitwise<float, double>(MfccOptions::preset(p), x, 2u + unsigned(n));
