@@ -217,7 +217,7 @@ void save_openpose_folder(const std::filesystem::path& dir, const Motion<T>& m, 
   std::filesystem::create_directories(dir, ec);
   if (ec) throw io_error("cannot create the folder '" + dir.string() + "': " + ec.message());
   for (std::size_t f = 0; f < m.frames(); ++f) {
-    char num[32];
+    char num[64];
     std::snprintf(num, sizeof num, "_%012zu_keypoints.json", f);
     io::write_file_atomically(dir / (prefix + num), openpose_frame_text(m, f));
   }
