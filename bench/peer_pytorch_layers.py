@@ -17,7 +17,8 @@ Prints one JSON object: {"torch": ..., "blas_info": ..., "threads": 1, "cases": 
 "count", "wall_median_s", "wall_min_s", "flops"}}}. median_s/min_s are the CPU time of the process per call
 (time.process_time; one thread, so it is the thread's time, the clock bench_layers uses too), wall_* the wall-clock
 time (time.perf_counter); all after warm-up. With Debian's reference BLAS the batch-64 LSTM calls take seconds each,
-so the defaults (1 warm-up call, then calls for `--budget` seconds but at least 3) keep the whole run near 3 minutes.
+so the defaults (1 warm-up call, then calls for `--budget` seconds but at least 3, or at least 2 when the warm-up
+call took over 2 s) keep the whole run under about 3 minutes.
 """
 
 import argparse
@@ -53,11 +54,17 @@ def output_of(module, x):
     return y[0] if isinstance(y, tuple) else y  # LSTM returns (output, (h_n, c_n))
 
 
-def time_calls(fn, budget_s, min_reps, max_reps, warmup):
+def time_calls(fn, budget_s, min_reps, max_reps, warmup, slow_s, slow_min_reps):
     """Runs fn `warmup` times, then repeats it until `budget_s` wall seconds are spent (between min_reps and
-    max_reps calls). Returns (cpu seconds, wall seconds) per timed call."""
+    max_reps calls; only slow_min_reps when a warm-up call took longer than slow_s). Returns (cpu seconds, wall
+    seconds) per timed call."""
+    slowest = 0.0
     for _ in range(warmup):
+        w0 = time.perf_counter()
         fn()
+        slowest = max(slowest, time.perf_counter() - w0)
+    if slowest > slow_s:
+        min_reps = min(min_reps, slow_min_reps)
     cpu, wall = [], []
     start = time.perf_counter()
     while len(cpu) < max_reps and (len(cpu) < min_reps or time.perf_counter() - start < budget_s):
@@ -76,6 +83,10 @@ def main():
     parser.add_argument("--min-reps", type=int, default=3, help="at least this many timed calls per case")
     parser.add_argument("--max-reps", type=int, default=2000, help="at most this many timed calls per case")
     parser.add_argument("--warmup", type=int, default=1, help="untimed calls before timing")
+    parser.add_argument("--slow", type=float, default=2.0,
+                        help="a case whose warm-up call takes longer than this many seconds is timed only "
+                             "--slow-min-reps times (default 2)")
+    parser.add_argument("--slow-min-reps", type=int, default=2, help="timed calls of a slow case (default 2)")
     parser.add_argument("--filter", default="", help="regular expression: run only matching cases")
     parser.add_argument("--out", default="", help="also write the JSON to this file")
     args = parser.parse_args()
@@ -118,7 +129,8 @@ def main():
                     xg.grad = None
                     (output_of(module, xg) * gy).sum().backward()
                 op_flops = 3 * flops
-            cpu, wall = time_calls(step, args.budget, args.min_reps, args.max_reps, args.warmup)
+            cpu, wall = time_calls(step, args.budget, args.min_reps, args.max_reps, args.warmup, args.slow,
+                                   args.slow_min_reps)
             med = statistics.median(cpu)
             result["cases"][full] = {"median_s": med, "min_s": min(cpu), "count": len(cpu),
                                      "wall_median_s": statistics.median(wall), "wall_min_s": min(wall),

@@ -143,7 +143,7 @@ def table(cpp, peer, quick):
     lines = []
     lines.append(f"## freemo layer benchmarks ({'quick' if quick else 'full'} run), one thread, float32")
     lines.append("")
-    lines.append(f"- date: {datetime.datetime.now().astimezone().strftime('%Y-%m-%d %H:%M %Z')}")
+    lines.append(f"- date: {ctx.get('date') or datetime.datetime.now().astimezone().isoformat(timespec='minutes')}")
     lines.append(f"- CPU: {cpu_model()} ({os.cpu_count()} logical CPUs; "
                  f"load average at the start {ctx.get('load_avg_start', 'unknown')})")
     lines.append(f"- Eigen {ctx.get('eigen_version', '?')}, SIMD: {ctx.get('eigen_simd', '?')}; "
@@ -208,6 +208,8 @@ def main():
                         help="--benchmark_min_time per repetition in seconds (default 0.5; quick 0.05)")
     parser.add_argument("--filter", default="", help="regular expression selecting cases (C++ and peer)")
     parser.add_argument("--peer-json", default="", help="reuse this saved peer JSON instead of running the peer")
+    parser.add_argument("--cpp-json", default="",
+                        help="reuse this saved bench_layers JSON instead of running the C++ benchmarks")
     parser.add_argument("--out-dir", default="", help="where results go (default: <build-dir>/bench-results)")
     args = parser.parse_args()
 
@@ -217,9 +219,16 @@ def main():
     os.makedirs(out_dir, exist_ok=True)
     load_start = load_average()
 
-    exe = ensure_benchmark(args.build_dir, args.bench)
-    cpp = run_cpp(exe, os.path.join(out_dir, "bench_layers.json"), repetitions, min_time, args.filter)
-    cpp.setdefault("context", {})["load_avg_start"] = load_start
+    if args.cpp_json:
+        with open(args.cpp_json, encoding="utf-8") as f:
+            cpp = json.load(f)
+    else:
+        exe = ensure_benchmark(args.build_dir, args.bench)
+        cpp = run_cpp(exe, os.path.join(out_dir, "bench_layers.json"), repetitions, min_time, args.filter)
+        cpp.setdefault("context", {})["load_avg_start"] = load_start
+        cpp["context"]["freemo_run"] = "quick" if args.quick else "full"
+        with open(os.path.join(out_dir, "bench_layers.json"), "w", encoding="utf-8") as f:
+            json.dump(cpp, f, indent=1)
     if args.peer_json:
         with open(args.peer_json, encoding="utf-8") as f:
             peer = json.load(f)
@@ -228,7 +237,7 @@ def main():
     else:
         peer = run_peer(os.path.join(out_dir, "peer_pytorch_layers.json"), args.quick, args.filter)
 
-    md = table(cpp, peer, args.quick)
+    md = table(cpp, peer, cpp.get("context", {}).get("freemo_run", "quick" if args.quick else "full") == "quick")
     with open(os.path.join(out_dir, "layer_benchmarks.md"), "w", encoding="utf-8") as f:
         f.write(md)
     print(md, end="")
