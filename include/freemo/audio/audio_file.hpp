@@ -18,6 +18,8 @@
 #include <sndfile.h>
 
 #include <cerrno>
+#include <cmath>
+#include <cstdio>
 #include <cstdint>
 #include <cstring>
 #include <filesystem>
@@ -36,8 +38,8 @@ struct AudioInfo {
   std::string path;
   int sample_rate = 0;        ///< Hz
   int channels = 0;
-  std::int64_t frames = 0;    ///< samples per channel
-  double duration = 0;        ///< seconds, frames / sample_rate
+  std::int64_t frames = 0;    ///< samples per channel (probe_audio: as the header says, -1 when it does not say)
+  double duration = 0;        ///< seconds, frames / sample_rate (-1 when frames is unknown)
   std::string container;      ///< short name: "WAV", "FLAC", "OGG", ... (libsndfile major format)
   std::string sample_format;  ///< short name: "PCM_16", "PCM_24", "PCM_32", "FLOAT", "DOUBLE", "VORBIS", ...
   std::string container_description;      ///< libsndfile's name, e.g. "WAV (Microsoft)"
@@ -99,10 +101,10 @@ inline std::string subtype_name(int sub) {
   }
 }
 
-inline std::string format_description(int format, int command) {
+inline std::string format_description(int format) {
   SF_FORMAT_INFO fi{};
   fi.format = format;
-  if (sf_command(nullptr, command, &fi, sizeof(fi)) != 0 || !fi.name) return "";
+  if (sf_command(nullptr, SFC_GET_FORMAT_INFO, &fi, sizeof(fi)) != 0 || !fi.name) return "";
   return fi.name;
 }
 
@@ -148,22 +150,29 @@ inline AudioInfo make_info(const std::filesystem::path& path, const SF_INFO& sf)
   a.path = path.string();
   a.sample_rate = sf.samplerate;
   a.channels = sf.channels;
-  a.frames = static_cast<std::int64_t>(sf.frames);
-  a.duration = static_cast<double>(sf.frames) / static_cast<double>(sf.samplerate);
+  a.frames = sf.frames == SF_COUNT_MAX ? -1 : static_cast<std::int64_t>(sf.frames);
+  a.duration = a.frames < 0 ? -1.0 : static_cast<double>(sf.frames) / static_cast<double>(sf.samplerate);
   a.container = major_name(sf.format & SF_FORMAT_TYPEMASK);
   a.sample_format = subtype_name(sf.format & SF_FORMAT_SUBMASK);
-  a.container_description = format_description(sf.format & SF_FORMAT_TYPEMASK, SFC_GET_FORMAT_MAJOR);
-  a.sample_format_description = format_description(sf.format & SF_FORMAT_SUBMASK, SFC_GET_FORMAT_SUBTYPE);
+  a.container_description = format_description(sf.format & SF_FORMAT_TYPEMASK);
+  a.sample_format_description = format_description(sf.format & SF_FORMAT_SUBMASK);
   return a;
 }
 
-/// libsndfile's log for this file contains a warning that the data are shorter than the header says.
+/// libsndfile's log for this file says the WAV-family data chunk declares more bytes than the file holds ("data :
+/// 88450 (should be 19956)"). The sizes 0 and 0xFFFFFFFF are placeholders that streaming writers leave, not
+/// truncation.
 inline bool log_reports_truncation(SNDFILE* f) {
-  char log[4096] = {0};
+  char log[8192] = {0};
   sf_command(f, SFC_GET_LOG_INFO, log, sizeof(log) - 1);
   const std::string s(log);
-  return s.find("bigger than file size") != std::string::npos || s.find("ruly truncated") != std::string::npos ||
-         s.find("shorter than") != std::string::npos;
+  for (std::size_t at = s.find("data : "); at != std::string::npos; at = s.find("data : ", at + 1)) {
+    unsigned long long declared = 0, actual = 0;
+    if (std::sscanf(s.c_str() + at, "data : %llu (should be %llu)", &declared, &actual) == 2 && declared > actual &&
+        declared != 0xFFFFFFFFull && declared != 0)
+      return true;
+  }
+  return false;
 }
 
 }  // namespace detail
@@ -184,21 +193,21 @@ inline Audio read_audio(const std::filesystem::path& path, const ReadOptions& op
   Audio out;
   out.source = detail::make_info(path, sf);
   const std::string name = path.string();
-  if (sf.frames <= 0) throw format_error("audio file '" + name + "' holds no audio frames");
   if (detail::log_reports_truncation(f.get()))
     throw format_error("audio file '" + name + "' is truncated: its header declares more data than the file holds");
+  const bool length_known = sf.frames != SF_COUNT_MAX;
+  if (sf.frames <= 0) throw format_error("audio file '" + name + "' holds no audio frames");
 
   const auto channels = static_cast<std::size_t>(sf.channels);
-  const auto declared = static_cast<std::size_t>(sf.frames);
+  const std::size_t declared = length_known ? static_cast<std::size_t>(sf.frames) : 0;
   std::vector<float> mono;
-  mono.reserve(declared);
+  if (length_known && declared <= (std::size_t{1} << 34)) mono.reserve(declared);
   constexpr std::size_t block = 8192;
   std::vector<float> buf(block * channels);
   std::size_t total = 0;
   for (;;) {
     const sf_count_t got = sf_readf_float(f.get(), buf.data(), static_cast<sf_count_t>(block));
-    if (got < 0) break;
-    if (got == 0) break;
+    if (got <= 0) break;
     const auto g = static_cast<std::size_t>(got);
     if (channels == 1) {
       mono.insert(mono.end(), buf.begin(), buf.begin() + static_cast<std::ptrdiff_t>(g));
@@ -210,15 +219,22 @@ inline Audio read_audio(const std::filesystem::path& path, const ReadOptions& op
       }
     }
     total += g;
-    if (total > declared) break;
+    if (length_known && total > declared) break;
   }
   const int err = sf_error(f.get());
   if (err != SF_ERR_NO_ERROR)
     throw format_error("audio file '" + name + "' cannot be decoded after " + std::to_string(total) +
                        " frames: " + sf_strerror(f.get()));
-  if (total != declared)
+  if (!length_known && (sf.format & SF_FORMAT_TYPEMASK) == SF_FORMAT_OGG)
+    // A complete Ogg stream ends with a page that gives its length; libsndfile finds none when the file is cut.
+    throw format_error("audio file '" + name + "' is truncated: the Ogg stream has no final page (decoded " +
+                       std::to_string(total) + " frames before the end of the file)");
+  if (length_known && total != declared)
     throw format_error("audio file '" + name + "' is truncated: the header declares " + std::to_string(declared) +
                        " frames, " + std::to_string(total) + " could be decoded");
+  if (total == 0) throw format_error("audio file '" + name + "' holds no audio frames");
+  out.source.frames = static_cast<std::int64_t>(total);
+  out.source.duration = static_cast<double>(total) / static_cast<double>(sf.samplerate);
 
   out.sample_rate = static_cast<double>(sf.samplerate);
   if (options.sample_rate > 0 && options.sample_rate != out.sample_rate) {
