@@ -8,3 +8,7 @@ target_link_libraries(bench_layers PRIVATE freemo::freemo benchmark::benchmark f
 if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
   target_compile_options(bench_layers PRIVATE -Wno-restrict)
 endif()
+
+# MFCC front end (bench/run_mfcc_benchmarks.py runs it with its peers).
+add_executable(bench_mfcc bench_mfcc.cpp)
+target_link_libraries(bench_mfcc PRIVATE freemo::freemo benchmark::benchmark freemo_project_flags)
