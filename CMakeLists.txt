@@ -67,6 +67,11 @@ if(FREEMO_NATIVE)
     target_compile_options(freemo_project_flags INTERFACE -Wno-maybe-uninitialized)
   endif()
 endif()
+# GCC 12 at -O3 reports a false -Wrestrict inside libstdc++'s `const char* + std::string&&` (GCC bug 105651, fixed in
+# GCC 13) when it inlines the layers' type_name() string building; the code is correct.
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
+  target_compile_options(freemo_project_flags INTERFACE -Wno-restrict)
+endif()
 if(FREEMO_SANITIZE)
   target_compile_options(freemo_project_flags INTERFACE -fsanitize=address,undefined -fno-sanitize-recover=all
                          -fno-omit-frame-pointer)
