@@ -297,7 +297,9 @@ struct NormStats {
 
 /// Fits statistics on the frames of several clips (each (N_c, D), localised), as MultiVidData._normalization_stats
 /// does on the concatenation of all training frames: population mean and std (two passes, compensated sums in
-/// double), std == 0 replaced by 1e-9.
+/// double), std == 0 replaced by 1e-9. A dimension that is constant gets a std of exactly 0 (so 1e-9) here; numpy's
+/// uncompensated mean can leave a rounding residue of about 1e-16 there instead (only the all-zero neck is constant
+/// in real data, and both give 1e-9 for it).
 template <class T>
 NormStats<T> fit_norm_stats(std::span<const Tensor<T>> clips, NormMethod method = NormMethod::global_xy) {
   if (clips.empty()) throw value_error("fit_norm_stats: no clips");
