@@ -182,8 +182,11 @@ def main(argv):
             print(f"{argv[2]}: shape {w.shape}, expected (W, 25, 108)", file=sys.stderr)
             return 2
         n = w.shape[0]
-        pairs = np.concatenate([np.repeat(w, n, axis=0), np.tile(w, (n, 1, 1))], axis=1)  # row i*n+j = (w_i, w_j)
-        np.save(argv[3], result_table(pairs))
+        rows = []
+        for i in range(n):  # row i*n + j = (w_i, w_j)
+            pairs = np.concatenate([np.repeat(w[i:i + 1], n, axis=0), w], axis=1)
+            rows.append(result_table(pairs))
+        np.save(argv[3], np.concatenate(rows, axis=0))
         return 0
     print(__doc__, file=sys.stderr)
     return 2
