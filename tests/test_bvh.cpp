@@ -1,12 +1,12 @@
 // BVH: forward kinematics of a tiny hand-written file against hand-computed positions (two channel orders),
 // malformed files (every prefix, wrong counts, non-numeric values), joint subsets, and write -> read round trips.
 #include <doctest/doctest.h>
+#include <unistd.h>
 
 #include <array>
 #include <cmath>
 #include <filesystem>
 #include <string>
-#include <unistd.h>
 
 #include "freemo/io/atomic_file.hpp"
 #include "freemo/motion/bvh.hpp"
@@ -81,10 +81,10 @@ TEST_CASE("forward kinematics matches hand-computed positions") {
     check_point(m, 1, "Chest", {-10, 0, 0});
     check_point(m, 1, "Head", {-10, 0, 5});
     check_point(m, 1, "Head_end", {-10, 0, 8});
-    check_point(m, 1, "Arm", {-10, 4, 0});      // Rz Rx (4,0,0) = (0,4,0)
+    check_point(m, 1, "Arm", {-10, 4, 0});  // Rz Rx (4,0,0) = (0,4,0)
     check_point(m, 1, "Arm_end", {-10, 10, 0});
-    check_point(m, 1, "Leg", {1, 2, 0});         // Rz (2,-1,0) = (1,2,0)
-    check_point(m, 1, "Leg_end", {9, 2, 0});     // Rz (0,-8,0) = (8,0,0)
+    check_point(m, 1, "Leg", {1, 2, 0});      // Rz (2,-1,0) = (1,2,0)
+    check_point(m, 1, "Leg_end", {9, 2, 0});  // Rz (0,-8,0) = (8,0,0)
   }
   SUBCASE("frame 2: orders Z X Y (Hips), X Y Z (Chest), X Z (Leg); position channels replace the offset") {
     // R_hips = Rz Rx: v -> (z, x, y). R_chest = R_hips Ry Rz: v -> (y, z, x). R_head = R_chest Ry: v -> (y, -x, z).
@@ -93,10 +93,10 @@ TEST_CASE("forward kinematics matches hand-computed positions") {
     check_point(m, 2, "Chest", {0, 0, 10});
     check_point(m, 2, "Head", {5, 0, 10});
     check_point(m, 2, "Head_end", {8, 0, 10});
-    check_point(m, 2, "Arm", {2, 0, 10});        // translation (0,2,0) from the channels, not the offset (4,0,0)
+    check_point(m, 2, "Arm", {2, 0, 10});  // translation (0,2,0) from the channels, not the offset (4,0,0)
     check_point(m, 2, "Arm_end", {8, 0, 10});
     check_point(m, 2, "Leg", {0, 2, -1});
-    check_point(m, 2, "Leg_end", {0, 10, -1});   // extrinsic order would give (-8, 0, 0) + Leg instead
+    check_point(m, 2, "Leg_end", {0, 10, -1});  // extrinsic order would give (-8, 0, 0) + Leg instead
   }
 }
 
@@ -128,25 +128,39 @@ TEST_CASE("malformed files: clear format errors with file and line") {
     return std::string();
   };
   CHECK(err("bad_channel_count.bvh").find("tiny") == std::string::npos);
-  CHECK(err("bad_channel_count.bvh").find("bad_channel_count.bvh:9: 'Chest' declares 4 channels but lists 3") != std::string::npos);
-  CHECK(err("bad_non_numeric.bvh").find("bad_non_numeric.bvh:42: value 7 of frame 1 is not a finite number: 'ninety'") != std::string::npos);
+  CHECK(err("bad_channel_count.bvh").find("bad_channel_count.bvh:9: 'Chest' declares 4 channels but lists 3") !=
+        std::string::npos);
+  CHECK(
+      err("bad_non_numeric.bvh").find("bad_non_numeric.bvh:42: value 7 of frame 1 is not a finite number: 'ninety'") !=
+      std::string::npos);
   CHECK(err("bad_frame_count.bvh").find("truncated: 'Frames: 4' but the file has 3 frame lines") != std::string::npos);
-  CHECK(err("bad_values_per_frame.bvh").find(":41: frame 0 has 15 values, the hierarchy has 16 channels") != std::string::npos);
+  CHECK(err("bad_values_per_frame.bvh").find(":41: frame 0 has 15 values, the hierarchy has 16 channels") !=
+        std::string::npos);
 
   CHECK(format_error_of("").find("t.bvh:1: empty file") == 0);
   CHECK(format_error_of("   \n\n").find("empty file") != std::string::npos);
   CHECK(format_error_of("HIERARCHY\nROOT A\n{\nOFFSET 0 0 0\nCHANNELS 1 Xwobble\n}\nMOTION\nFrames: 0\nFrame Time: 1\n")
             .find("t.bvh:5: unknown channel 'Xwobble'") == 0);
-  CHECK(format_error_of("HIERARCHY\nROOT A\n{\nOFFSET 0 0 0\nCHANNELS 7 Xposition\n}\n").find("t.bvh:5: channel count") == 0);
-  CHECK(format_error_of("HIERARCHY\nROOT A\n{\nOFFSET 0 x 0\n").find("t.bvh:4: expected an OFFSET value, found 'x'") == 0);
-  CHECK(format_error_of("HIERARCHY\nROOT A\n{\nOFFSET 0 0 0\nCHANNELS 2 Xrotation Xrotation\n}\n").find("listed twice") != std::string::npos);
-  CHECK(format_error_of("HIERARCHY\nROOT A\n{\nOFFSET 0 0 0\nCHANNELS 1 Xrotation\n}\nMOTION\nFrames: 1\nFrame Time: 0\n0\n")
+  CHECK(
+      format_error_of("HIERARCHY\nROOT A\n{\nOFFSET 0 0 0\nCHANNELS 7 Xposition\n}\n").find("t.bvh:5: channel count") ==
+      0);
+  CHECK(format_error_of("HIERARCHY\nROOT A\n{\nOFFSET 0 x 0\n").find("t.bvh:4: expected an OFFSET value, found 'x'") ==
+        0);
+  CHECK(
+      format_error_of("HIERARCHY\nROOT A\n{\nOFFSET 0 0 0\nCHANNELS 2 Xrotation Xrotation\n}\n").find("listed twice") !=
+      std::string::npos);
+  CHECK(format_error_of(
+            "HIERARCHY\nROOT A\n{\nOFFSET 0 0 0\nCHANNELS 1 Xrotation\n}\nMOTION\nFrames: 1\nFrame Time: 0\n0\n")
             .find("frame time must be positive") != std::string::npos);
-  CHECK(format_error_of("HIERARCHY\nROOT A\n{\nOFFSET 0 0 0\nCHANNELS 1 Xrotation\n}\nMOTION\nFrames: 1\nFrame Time: 1\n0\n5\n")
+  CHECK(format_error_of(
+            "HIERARCHY\nROOT A\n{\nOFFSET 0 0 0\nCHANNELS 1 Xrotation\n}\nMOTION\nFrames: 1\nFrame Time: 1\n0\n5\n")
             .find("t.bvh:11: more frame lines than 'Frames: 1'") == 0);
-  CHECK(format_error_of("HIERARCHY\nROOT A\n{\nOFFSET 0 0 0\nCHANNELS 1 Xrotation\n}\nMOTION\nFrames: 1\nFrame Time: 1\nnan\n")
+  CHECK(format_error_of(
+            "HIERARCHY\nROOT A\n{\nOFFSET 0 0 0\nCHANNELS 1 Xrotation\n}\nMOTION\nFrames: 1\nFrame Time: 1\nnan\n")
             .find("not a finite number: 'nan'") != std::string::npos);
-  CHECK(format_error_of("HIERARCHY\nROOT A\n{\nOFFSET 0 0 0\nCHANNELS 1 Xrotation\n}\n}\n").find("'}' without an open") != std::string::npos);
+  CHECK(
+      format_error_of("HIERARCHY\nROOT A\n{\nOFFSET 0 0 0\nCHANNELS 1 Xrotation\n}\n}\n").find("'}' without an open") !=
+      std::string::npos);
   CHECK(format_error_of("HIERARCHY\nROOT A\n{\nOFFSET 0 0 0\nCHANNELS 0\n}\nMOTION\nFrames: 0\nFrame Time: 1\n")
             .find("no channels") != std::string::npos);
 }
@@ -196,8 +210,6 @@ TEST_CASE("a motion written as BVH (position channels) reads back to the same po
           // float: parent + (child - parent) rounds to within a few ulp of values up to ~15
           CHECK(std::abs(back.at(f, back.skeleton.index(name), a) - m.at(f, s.index(name), a)) <= 1e-5f);
   }
-  SUBCASE("2D motions are refused") {
-    CHECK_THROWS_AS(bvh_text(Motion<float>::zeros(freemo54(), 2)), value_error);
-  }
+  SUBCASE("2D motions are refused") { CHECK_THROWS_AS(bvh_text(Motion<float>::zeros(freemo54(), 2)), value_error); }
   fs::remove_all(dir);
 }

@@ -2,11 +2,11 @@
 // hands, malformed JSON (every prefix), .npy shapes, every export format round-tripping through its importer,
 // resampling, frontal projection and retargeting.
 #include <doctest/doctest.h>
+#include <unistd.h>
 
 #include <cmath>
 #include <filesystem>
 #include <string>
-#include <unistd.h>
 
 #include "freemo/io/atomic_file.hpp"
 #include "freemo/io/npy.hpp"
@@ -106,16 +106,18 @@ TEST_CASE("OpenPose: malformed files are format errors naming the file; every pr
     auto m = Motion<float>::zeros(freemo54(), 1);
     parse_openpose_frame(io::read_file(p), p.string(), m, 0);
   };
-  CHECK(error_of([&] { one(fixtures / "bad_body_length_keypoints.json"); })
-            .find("\"pose_keypoints_2d\" has 54 values, expected 75") != std::string::npos);
-  CHECK(error_of([&] { one(fixtures / "bad_value_keypoints.json"); })
-            .find("\"hand_left_keypoints_2d\"[4] is not a number") != std::string::npos);
+  CHECK(error_of([&] {
+          one(fixtures / "bad_body_length_keypoints.json");
+        }).find("\"pose_keypoints_2d\" has 54 values, expected 75") != std::string::npos);
+  CHECK(error_of([&] {
+          one(fixtures / "bad_value_keypoints.json");
+        }).find("\"hand_left_keypoints_2d\"[4] is not a number") != std::string::npos);
   CHECK(error_of([&] { one(fixtures / "no_people_array.json"); }).find("no \"people\" array") != std::string::npos);
   CHECK_THROWS_AS(one(fixtures / "bad_value_keypoints.json"), format_error);
   CHECK_THROWS_AS(load_openpose_folder<float>(fixtures), format_error);  // no *_keypoints.json directly inside
-  CHECK_THROWS_AS(read_openpose<float>({fixtures / "openpose" / "clip_000000000000_keypoints.json"},
-                                       Skeleton{"x", 2, {"a"}, {-1}}),
-                  value_error);
+  CHECK_THROWS_AS(
+      read_openpose<float>({fixtures / "openpose" / "clip_000000000000_keypoints.json"}, Skeleton{"x", 2, {"a"}, {-1}}),
+      value_error);
 
   const std::string text = io::read_file(fixtures / "openpose" / "clip_000000000000_keypoints.json");
   std::size_t errors = 0;
@@ -259,8 +261,9 @@ TEST_CASE("every export format reads back through its importer") {
   }
   SUBCASE("formats holding one motion refuse several; unknown extensions are value errors") {
     const auto m = sample_motion<float>(freemo54(), 2, 25);
-    CHECK(error_of([&] { save_motions(dir.path / "a.csv", MotionSet<float>{m, m}); })
-              .find("CSV output holds one motion, the input has 2") != std::string::npos);
+    CHECK(error_of([&] {
+            save_motions(dir.path / "a.csv", MotionSet<float>{m, m});
+          }).find("CSV output holds one motion, the input has 2") != std::string::npos);
     CHECK_THROWS_AS(save_motions(dir.path / "a.txt", MotionSet<float>{m}), value_error);
     CHECK_THROWS_AS(load_motions<float>(dir.path / "missing.xyz"), io_error);
   }
@@ -274,7 +277,7 @@ TEST_CASE("resampling 30 -> 25 fps: frame k at k / fps, linear interpolation, mi
     m.at(f, 0, 1) = static_cast<double>(f * f);
     m.at(f, 1, 0) = 1;
   }
-  m.conf(6, 1) = 0;  // t = 0.2 s: output frame 5 lands exactly on it
+  m.conf(6, 1) = 0;   // t = 0.2 s: output frame 5 lands exactly on it
   m.conf(13, 1) = 0;  // t = 0.4333 s: between output frames 10 (t 0.4) and 11 (t 0.44)
   const auto r = resample(m, 25.0);
   REQUIRE(r.frames() == 26);
@@ -313,7 +316,9 @@ TEST_CASE("frontal projection: image x = X, image y = -Y; other axes on request"
 
 TEST_CASE("retargeting a BVH-named skeleton to freemo54") {
   // Joints named as in ZEGGS (and Mixamo with its "mixamorig:" prefix); only some exist.
-  const Skeleton src{"cap", 3, {"mixamorig:Neck", "RightArm", "RightForeArm", "RightHand", "RightHandIndex1", "Head", "HeadEnd"},
+  const Skeleton src{"cap",
+                     3,
+                     {"mixamorig:Neck", "RightArm", "RightForeArm", "RightHand", "RightHandIndex1", "Head", "HeadEnd"},
                      {-1, 0, 1, 2, 3, 0, 5}};
   auto m = Motion<float>::zeros(src, 2, 30);
   for (std::size_t p = 0; p < src.size(); ++p)
@@ -330,7 +335,7 @@ TEST_CASE("retargeting a BVH-named skeleton to freemo54") {
   CHECK(r.conf(1, freemo54_index::right_hand) == 0.5f);
   CHECK(r.at(1, freemo54_index::right_hand + 5, 2) == 42);  // index 1
   CHECK(r.conf(1, freemo54_index::nose) == 0);
-  CHECK(r.conf(1, freemo54_index::l_wrist) == 0);  // no LeftHand in the source
+  CHECK(r.conf(1, freemo54_index::l_wrist) == 0);         // no LeftHand in the source
   CHECK(r.conf(1, freemo54_index::right_hand + 1) == 0);  // no thumb
   const auto missing = missing_points(bvh_to_freemo54(), src);
   CHECK(missing.size() == 54 - 6);

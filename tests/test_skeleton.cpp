@@ -17,8 +17,8 @@ TEST_CASE("freemo54 has the official order: 12 upper-body points, then the left 
   CHECK(s.dims == 2);
   // ../reference/freemo-official-code.md §1: 0 Nose, 1 Neck, 2 RSho, 3 RElb, 4 RWr, 5 LSho, 6 LElb, 7 LWr,
   // 8 REye, 9 LEye, 10 REar, 11 LEar, 12-32 left hand, 33-53 right hand.
-  const std::vector<std::string> body{"Nose", "Neck", "RShoulder", "RElbow", "RWrist", "LShoulder",
-                                      "LElbow", "LWrist", "REye", "LEye", "REar", "LEar"};
+  const std::vector<std::string> body{"Nose",   "Neck",   "RShoulder", "RElbow", "RWrist", "LShoulder",
+                                      "LElbow", "LWrist", "REye",      "LEye",   "REar",   "LEar"};
   CHECK(std::vector<std::string>(s.joints.begin(), s.joints.begin() + 12) == body);
   CHECK(s.joints[12] == "LHandWrist");
   CHECK(s.joints[13] == "LThumb1");
@@ -38,8 +38,17 @@ TEST_CASE("freemo54 bones: the body chain plus 20 bones per hand, hands rooted a
   CHECK(bones.size() == 11 + 20 + 20);
   const std::set<std::pair<std::size_t, std::size_t>> b(bones.begin(), bones.end());
   // Body chain (OpenPose BODY_25 render pairs restricted to the kept points).
-  for (auto pc : {std::pair<std::size_t, std::size_t>{1, 0}, {1, 2}, {2, 3}, {3, 4}, {1, 5}, {5, 6}, {6, 7},
-                  {0, 8}, {8, 10}, {0, 9}, {9, 11}})
+  for (auto pc : {std::pair<std::size_t, std::size_t>{1, 0},
+                  {1, 2},
+                  {2, 3},
+                  {3, 4},
+                  {1, 5},
+                  {5, 6},
+                  {6, 7},
+                  {0, 8},
+                  {8, 10},
+                  {0, 9},
+                  {9, 11}})
     CHECK(b.count(pc) == 1);
   // OpenPose hand: 0-1-2-3-4, 0-5-6-7-8, 0-9-..-12, 0-13-..-16, 0-17-..-20 (left hand at 12, right at 33).
   for (std::size_t h : {std::size_t(12), std::size_t(33)}) {

@@ -1,12 +1,12 @@
 // BVH (Biovision hierarchy) motion files: parsing, forward kinematics to joint positions, and writing.
 //
 // Reading. The HIERARCHY section is a forest of ROOT/JOINT nodes, each with an OFFSET and a CHANNELS list (any subset
-// of Xposition Yposition Zposition Xrotation Yrotation Zrotation, in any order, each at most once, all on the CHANNELS line), and End Site
-// leaves with an OFFSET only. The MOTION section gives "Frames: N", "Frame Time: t" and then N lines of exactly as many
-// numbers as there are channels, in node order and each node's channel order. Every deviation is a
-// freemo::format_error "<file>:<line>: <reason>": an empty or truncated file, a missing brace, an unknown channel, a
-// channel count that disagrees with the names after it, a non-numeric or non-finite value, a frame line with the wrong
-// number of values, fewer or more frame lines than Frames says.
+// of Xposition Yposition Zposition Xrotation Yrotation Zrotation, in any order, each at most once, all on the CHANNELS
+// line), and End Site leaves with an OFFSET only. The MOTION section gives "Frames: N", "Frame Time: t" and then N
+// lines of exactly as many numbers as there are channels, in node order and each node's channel order. Every
+// deviation is a freemo::format_error "<file>:<line>: <reason>": an empty or truncated file, a missing brace, an
+// unknown channel, a channel count that disagrees with the names after it, a non-numeric or non-finite value, a frame
+// line with the wrong number of values, fewer or more frame lines than Frames says.
 //
 // Forward kinematics (after the common BVH convention, as e.g. Blender's import_bvh.py and the CMU/Biovision readers):
 // a node's local translation is its OFFSET, with each axis that has a position channel replaced by that channel's
@@ -56,21 +56,21 @@ inline std::string bvh_channel_name(BvhChannel c) {
 /// A node of the hierarchy, in file order (a parent always comes before its children).
 struct BvhNode {
   std::string name;
-  int parent = -1;                    ///< index of the parent node, -1 for a ROOT
-  std::array<double, 3> offset{};     ///< OFFSET x y z
-  std::vector<BvhChannel> channels;   ///< empty for an End Site
-  std::size_t first_channel = 0;      ///< column of its first channel in a frame line
+  int parent = -1;                   ///< index of the parent node, -1 for a ROOT
+  std::array<double, 3> offset{};    ///< OFFSET x y z
+  std::vector<BvhChannel> channels;  ///< empty for an End Site
+  std::size_t first_channel = 0;     ///< column of its first channel in a frame line
   bool end_site = false;
 };
 
 /// A parsed BVH file: hierarchy and raw channel values.
 struct Bvh {
   std::vector<BvhNode> nodes;
-  std::size_t channel_count = 0;      ///< numbers per frame line
+  std::size_t channel_count = 0;  ///< numbers per frame line
   std::size_t frames = 0;
-  double frame_time = 0;              ///< seconds per frame
-  std::vector<double> values;         ///< frames x channel_count, row-major
-  std::string name;                   ///< the file's stem ("bvh" when parsed from memory)
+  double frame_time = 0;       ///< seconds per frame
+  std::vector<double> values;  ///< frames x channel_count, row-major
+  std::string name;            ///< the file's stem ("bvh" when parsed from memory)
 
   /// 1 / frame_time, rounded to the nearest integer when within 1e-6 of it (0.0333333 s -> 30 fps).
   double fps() const {
@@ -84,9 +84,12 @@ namespace detail {
 inline bool parse_channel_name(std::string_view s, BvhChannel& c) {
   if (s.size() != 9 || (s[0] != 'X' && s[0] != 'Y' && s[0] != 'Z')) return false;
   c.axis = s[0] - 'X';
-  if (s.substr(1) == "rotation") c.rotation = true;
-  else if (s.substr(1) == "position") c.rotation = false;
-  else return false;
+  if (s.substr(1) == "rotation")
+    c.rotation = true;
+  else if (s.substr(1) == "position")
+    c.rotation = false;
+  else
+    return false;
   return true;
 }
 
@@ -126,12 +129,16 @@ inline Bvh parse_bvh(std::string_view text, const std::string& source = "<bvh>")
 
   while (true) {
     if (tok.at_end()) {
-      if (!stack.empty()) detail::fail_at(source, lines.size(), "unexpected end of file inside '" + bvh.nodes[static_cast<std::size_t>(stack.back())].name + "'");
+      if (!stack.empty())
+        detail::fail_at(
+            source, lines.size(),
+            "unexpected end of file inside '" + bvh.nodes[static_cast<std::size_t>(stack.back())].name + "'");
       detail::fail_at(source, lines.size(), "unexpected end of file, expected MOTION");
     }
     const std::string_view kw = tok.next("a keyword");
     if (kw == "MOTION") {
-      if (!stack.empty()) tok.fail("MOTION inside the block of '" + bvh.nodes[static_cast<std::size_t>(stack.back())].name + "'");
+      if (!stack.empty())
+        tok.fail("MOTION inside the block of '" + bvh.nodes[static_cast<std::size_t>(stack.back())].name + "'");
       break;
     }
     if (kw == "}") {
@@ -142,7 +149,8 @@ inline Bvh parse_bvh(std::string_view text, const std::string& source = "<bvh>")
     if (kw == "ROOT" || kw == "JOINT") {
       if (kw == "ROOT" && !stack.empty()) tok.fail("ROOT inside another node");
       if (kw == "JOINT" && stack.empty()) tok.fail("JOINT outside a ROOT");
-      if (!stack.empty() && bvh.nodes[static_cast<std::size_t>(stack.back())].end_site) tok.fail("JOINT inside an End Site");
+      if (!stack.empty() && bvh.nodes[static_cast<std::size_t>(stack.back())].end_site)
+        tok.fail("JOINT inside an End Site");
       BvhNode n;
       auto [name, brace] = node_name(kw == "ROOT" ? "ROOT" : "JOINT");
       n.name = std::move(name);
@@ -153,17 +161,21 @@ inline Bvh parse_bvh(std::string_view text, const std::string& source = "<bvh>")
       if (ch != "CHANNELS") tok.fail("expected CHANNELS for '" + n.name + "', found " + quote(ch));
       std::uint64_t count = 0;
       const std::string_view ct = tok.next("a channel count");
-      if (!detail::parse_count(ct, 6, count)) tok.fail("channel count of '" + n.name + "' must be 0 to 6, found " + quote(ct));
+      if (!detail::parse_count(ct, 6, count))
+        tok.fail("channel count of '" + n.name + "' must be 0 to 6, found " + quote(ct));
       const std::size_t count_line = tok.last_line();
       for (std::uint64_t k = 0; k < count; ++k) {
         if (tok.at_end() || tok.line() != count_line) {
-          detail::fail_at(source, count_line, "'" + n.name + "' declares " + std::to_string(count) + " channels but lists " + std::to_string(k));
+          detail::fail_at(
+              source, count_line,
+              "'" + n.name + "' declares " + std::to_string(count) + " channels but lists " + std::to_string(k));
         }
         const std::string_view cn = tok.next("a channel name");
         BvhChannel c;
         if (!detail::parse_channel_name(cn, c)) tok.fail("unknown channel " + quote(cn) + " of '" + n.name + "'");
         for (const auto& o : n.channels)
-          if (o.rotation == c.rotation && o.axis == c.axis) tok.fail("channel " + quote(cn) + " of '" + n.name + "' listed twice");
+          if (o.rotation == c.rotation && o.axis == c.axis)
+            tok.fail("channel " + quote(cn) + " of '" + n.name + "' listed twice");
         n.channels.push_back(c);
       }
       if (!tok.at_end() && tok.line() == count_line) {
@@ -217,7 +229,8 @@ inline Bvh parse_bvh(std::string_view text, const std::string& source = "<bvh>")
   }
   std::uint64_t frames = 0;
   t = tok.next("the number of frames");
-  if (!detail::parse_count(t, std::uint64_t(1) << 40, frames)) tok.fail("expected the number of frames, found " + quote(t));
+  if (!detail::parse_count(t, std::uint64_t(1) << 40, frames))
+    tok.fail("expected the number of frames, found " + quote(t));
   t = tok.next("'Frame Time:'");
   if (t != "Frame") tok.fail("expected 'Frame Time:', found " + quote(t));
   t = tok.next("'Time:'");
@@ -238,20 +251,23 @@ inline Bvh parse_bvh(std::string_view text, const std::string& source = "<bvh>")
     if (got == frames)
       detail::fail_at(source, li + 1, "more frame lines than 'Frames: " + std::to_string(frames) + "'");
     if (fields.size() != bvh.channel_count)
-      detail::fail_at(source, li + 1, "frame " + std::to_string(got) + " has " + std::to_string(fields.size()) +
-                                          " values, the hierarchy has " + std::to_string(bvh.channel_count) + " channels");
+      detail::fail_at(source, li + 1,
+                      "frame " + std::to_string(got) + " has " + std::to_string(fields.size()) +
+                          " values, the hierarchy has " + std::to_string(bvh.channel_count) + " channels");
     for (std::size_t k = 0; k < fields.size(); ++k) {
       double v = 0;
       if (!detail::parse_double(fields[k], v))
-        detail::fail_at(source, li + 1, "value " + std::to_string(k + 1) + " of frame " + std::to_string(got) +
-                                            " is not a finite number: " + quote(fields[k]));
+        detail::fail_at(source, li + 1,
+                        "value " + std::to_string(k + 1) + " of frame " + std::to_string(got) +
+                            " is not a finite number: " + quote(fields[k]));
       bvh.values.push_back(v);
     }
     ++got;
   }
   if (got != frames)
-    detail::fail_at(source, lines.size(), "truncated: 'Frames: " + std::to_string(frames) + "' but the file has " +
-                                              std::to_string(got) + " frame lines");
+    detail::fail_at(
+        source, lines.size(),
+        "truncated: 'Frames: " + std::to_string(frames) + "' but the file has " + std::to_string(got) + " frame lines");
   bvh.frames = static_cast<std::size_t>(frames);
   return bvh;
 }
@@ -310,9 +326,12 @@ Motion<T> bvh_positions(const Bvh& bvh, const BvhOptions& options = {}) {
         }
         const double a = v * std::numbers::pi / 180.0, cs = std::cos(a), sn = std::sin(a);
         std::array<double, 9> e{};
-        if (ch.axis == 0) e = {1, 0, 0, 0, cs, -sn, 0, sn, cs};
-        else if (ch.axis == 1) e = {cs, 0, sn, 0, 1, 0, -sn, 0, cs};
-        else e = {cs, -sn, 0, sn, cs, 0, 0, 0, 1};
+        if (ch.axis == 0)
+          e = {1, 0, 0, 0, cs, -sn, 0, sn, cs};
+        else if (ch.axis == 1)
+          e = {cs, 0, sn, 0, 1, 0, -sn, 0, cs};
+        else
+          e = {cs, -sn, 0, sn, cs, 0, 0, 0, 1};
         r = mul(r, e);  // intrinsic: later channels multiply on the right
       }
       if (node.parent < 0) {
@@ -355,8 +374,10 @@ std::string bvh_text(const Motion<T>& m) {
   std::vector<std::vector<std::size_t>> children(n);
   std::vector<std::size_t> roots;
   for (std::size_t i = 0; i < n; ++i) {
-    if (m.skeleton.parents[i] < 0) roots.push_back(i);
-    else children[static_cast<std::size_t>(m.skeleton.parents[i])].push_back(i);
+    if (m.skeleton.parents[i] < 0)
+      roots.push_back(i);
+    else
+      children[static_cast<std::size_t>(m.skeleton.parents[i])].push_back(i);
   }
   for (const auto& name : m.skeleton.joints)
     for (char c : name)

@@ -89,7 +89,8 @@ Motion<T> parse_csv(std::string_view text, const std::string& source = "<csv>", 
   if (li >= lines.size()) detail::fail_at(source, 1, "empty file, expected a header row");
   const auto header = detail::split_commas(lines[li]);
   const std::size_t header_line = li + 1;
-  if (header[0] != "time") detail::fail_at(source, header_line, "the first column must be 'time', not " + detail::quote(header[0]));
+  if (header[0] != "time")
+    detail::fail_at(source, header_line, "the first column must be 'time', not " + detail::quote(header[0]));
   // Position columns: <name>_x, <name>_y[, <name>_z] per point; then optional <name>_conf per point.
   Skeleton s;
   s.name = name;
@@ -104,9 +105,13 @@ Motion<T> parse_csv(std::string_view text, const std::string& source = "<csv>", 
   while (c < header.size()) {
     std::string_view base, suffix;
     if (!split_suffix(header[c], base, suffix))
-      detail::fail_at(source, header_line, "column " + std::to_string(c + 1) + " " + detail::quote(header[c]) + " is not <point>_<axis>");
+      detail::fail_at(source, header_line,
+                      "column " + std::to_string(c + 1) + " " + detail::quote(header[c]) + " is not <point>_<axis>");
     if (suffix == "conf") break;
-    if (suffix != "x") detail::fail_at(source, header_line, "column " + std::to_string(c + 1) + " " + detail::quote(header[c]) + ": expected " + std::string(base) + "_x");
+    if (suffix != "x")
+      detail::fail_at(source, header_line,
+                      "column " + std::to_string(c + 1) + " " + detail::quote(header[c]) + ": expected " +
+                          std::string(base) + "_x");
     std::size_t d = 1;
     static const char* axes[3] = {"x", "y", "z"};
     while (d < 3 && c + d < header.size()) {
@@ -116,7 +121,10 @@ Motion<T> parse_csv(std::string_view text, const std::string& source = "<csv>", 
     }
     if (d < 2) detail::fail_at(source, header_line, "point '" + std::string(base) + "' has no _y column");
     if (dims == 0) dims = d;
-    if (d != dims) detail::fail_at(source, header_line, "point '" + std::string(base) + "' has " + std::to_string(d) + " axes, the first point " + std::to_string(dims));
+    if (d != dims)
+      detail::fail_at(source, header_line,
+                      "point '" + std::string(base) + "' has " + std::to_string(d) + " axes, the first point " +
+                          std::to_string(dims));
     if (s.find(base)) detail::fail_at(source, header_line, "point '" + std::string(base) + "' appears twice");
     s.joints.emplace_back(base);
     s.parents.push_back(-1);
@@ -127,10 +135,15 @@ Motion<T> parse_csv(std::string_view text, const std::string& source = "<csv>", 
   const std::size_t P = s.size();
   bool has_conf = c < header.size();
   if (has_conf) {
-    if (header.size() - c != P) detail::fail_at(source, header_line, "expected one _conf column per point (" + std::to_string(P) + "), found " + std::to_string(header.size() - c));
+    if (header.size() - c != P)
+      detail::fail_at(source, header_line,
+                      "expected one _conf column per point (" + std::to_string(P) + "), found " +
+                          std::to_string(header.size() - c));
     for (std::size_t p = 0; p < P; ++p)
       if (header[c + p] != s.joints[p] + "_conf")
-        detail::fail_at(source, header_line, "column " + std::to_string(c + p + 1) + " should be '" + s.joints[p] + "_conf', not " + detail::quote(header[c + p]));
+        detail::fail_at(source, header_line,
+                        "column " + std::to_string(c + p + 1) + " should be '" + s.joints[p] + "_conf', not " +
+                            detail::quote(header[c + p]));
   }
   for (const Skeleton& preset : {freemo54(), body25_hands()})
     if (preset.joints == s.joints) {
@@ -143,16 +156,19 @@ Motion<T> parse_csv(std::string_view text, const std::string& source = "<csv>", 
     if (detail::trim(lines[li]).empty()) continue;
     const auto cells = detail::split_commas(lines[li]);
     if (cells.size() != width)
-      detail::fail_at(source, li + 1, "row has " + std::to_string(cells.size()) + " values, the header " + std::to_string(width));
+      detail::fail_at(source, li + 1,
+                      "row has " + std::to_string(cells.size()) + " values, the header " + std::to_string(width));
     for (std::size_t k = 0; k < cells.size(); ++k) {
       double v = 0;
       if (!detail::parse_double(cells[k], v))
-        detail::fail_at(source, li + 1, "column " + std::to_string(k + 1) + " is not a finite number: " + detail::quote(cells[k]));
+        detail::fail_at(source, li + 1,
+                        "column " + std::to_string(k + 1) + " is not a finite number: " + detail::quote(cells[k]));
       if (k == 0) {
         if (!times.empty() && !(v > times.back())) detail::fail_at(source, li + 1, "time does not increase");
         times.push_back(v);
       } else {
-        if (k > P * dims && !(v >= 0 && v <= 1)) detail::fail_at(source, li + 1, "column " + std::to_string(k + 1) + ": confidence outside [0, 1]");
+        if (k > P * dims && !(v >= 0 && v <= 1))
+          detail::fail_at(source, li + 1, "column " + std::to_string(k + 1) + ": confidence outside [0, 1]");
         values.push_back(v);
       }
     }
@@ -165,7 +181,8 @@ Motion<T> parse_csv(std::string_view text, const std::string& source = "<csv>", 
   Motion<T> m = Motion<T>::zeros(s, F, fps);
   const std::size_t row = width - 1;
   for (std::size_t f = 0; f < F; ++f) {
-    for (std::size_t k = 0; k < P * dims; ++k) m.positions.data()[f * P * dims + k] = static_cast<T>(values[f * row + k]);
+    for (std::size_t k = 0; k < P * dims; ++k)
+      m.positions.data()[f * P * dims + k] = static_cast<T>(values[f * row + k]);
     if (has_conf)
       for (std::size_t p = 0; p < P; ++p) m.conf(f, p) = static_cast<T>(values[f * row + P * dims + p]);
   }

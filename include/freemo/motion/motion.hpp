@@ -53,7 +53,8 @@ struct Motion {
   /// confidences lie in [0, 1].
   void validate() const {
     skeleton.validate();
-    if (!(fps > 0) || !std::isfinite(fps)) throw value_error("motion: fps must be positive, not " + std::to_string(fps));
+    if (!(fps > 0) || !std::isfinite(fps))
+      throw value_error("motion: fps must be positive, not " + std::to_string(fps));
     require_shape("motion", "positions", positions, {0, skeleton.size(), skeleton.dims});
     require_shape("motion", "confidence", confidence, {positions.shape()[0], skeleton.size()});
     for (std::size_t k = 0; k < confidence.size(); ++k) {

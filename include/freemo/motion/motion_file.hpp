@@ -31,12 +31,18 @@ enum class MotionFormat { npy, official_json, openpose_frame, openpose_folder, c
 
 inline const char* format_name(MotionFormat f) {
   switch (f) {
-    case MotionFormat::npy: return "npy";
-    case MotionFormat::official_json: return "official JSON";
-    case MotionFormat::openpose_frame: return "OpenPose frame";
-    case MotionFormat::openpose_folder: return "OpenPose folder";
-    case MotionFormat::csv: return "CSV";
-    default: return "BVH";
+    case MotionFormat::npy:
+      return "npy";
+    case MotionFormat::official_json:
+      return "official JSON";
+    case MotionFormat::openpose_frame:
+      return "OpenPose frame";
+    case MotionFormat::openpose_folder:
+      return "OpenPose folder";
+    case MotionFormat::csv:
+      return "CSV";
+    default:
+      return "BVH";
   }
 }
 
@@ -105,10 +111,18 @@ void save_motions(const std::filesystem::path& path, const MotionSet<T>& set) {
     throw value_error(std::string(format_name(f)) + " output holds one motion, the input has " +
                       std::to_string(set.size()) + " (pick one, or write .npy / .json)");
   switch (f) {
-    case MotionFormat::npy: save_npy_motions(path, set); break;
-    case MotionFormat::official_json: save_official_json(path, set); break;
-    case MotionFormat::csv: save_csv(path, set[0]); break;
-    case MotionFormat::bvh: save_bvh(path, set[0]); break;
+    case MotionFormat::npy:
+      save_npy_motions(path, set);
+      break;
+    case MotionFormat::official_json:
+      save_official_json(path, set);
+      break;
+    case MotionFormat::csv:
+      save_csv(path, set[0]);
+      break;
+    case MotionFormat::bvh:
+      save_bvh(path, set[0]);
+      break;
     default: {
       std::string prefix = path.filename().string();
       if (prefix.empty()) prefix = path.parent_path().filename().string();

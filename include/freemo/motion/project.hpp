@@ -14,7 +14,7 @@
 namespace freemo::motion {
 
 struct Projection {
-  int x_axis = 0;        ///< 3D axis giving image x (0 = X, 1 = Y, 2 = Z)
+  int x_axis = 0;  ///< 3D axis giving image x (0 = X, 1 = Y, 2 = Z)
   double x_sign = 1.0;
   int y_axis = 1;        ///< 3D axis giving image y
   double y_sign = -1.0;  ///< -1: image y points down while the 3D up axis points up
@@ -33,8 +33,10 @@ Motion<T> project_2d(const Motion<T>& m, const Projection& proj = {}) {
   out.confidence = m.confidence;
   for (std::size_t f = 0; f < m.frames(); ++f)
     for (std::size_t p = 0; p < m.points(); ++p) {
-      out.at(f, p, 0) = static_cast<T>(proj.x_sign * static_cast<double>(m.at(f, p, static_cast<std::size_t>(proj.x_axis))));
-      out.at(f, p, 1) = static_cast<T>(proj.y_sign * static_cast<double>(m.at(f, p, static_cast<std::size_t>(proj.y_axis))));
+      out.at(f, p, 0) =
+          static_cast<T>(proj.x_sign * static_cast<double>(m.at(f, p, static_cast<std::size_t>(proj.x_axis))));
+      out.at(f, p, 1) =
+          static_cast<T>(proj.y_sign * static_cast<double>(m.at(f, p, static_cast<std::size_t>(proj.y_axis))));
     }
   return out;
 }

@@ -39,8 +39,8 @@ Motion<T> resample(const Motion<T>& m, double fps_out) {
     const std::size_t i1 = w > 0 ? i + 1 : i;
     for (std::size_t p = 0; p < P; ++p) {
       for (std::size_t a = 0; a < D; ++a)
-        out.at(j, p, a) = static_cast<T>((1 - w) * static_cast<double>(m.at(i, p, a)) +
-                                         w * static_cast<double>(m.at(i1, p, a)));
+        out.at(j, p, a) =
+            static_cast<T>((1 - w) * static_cast<double>(m.at(i, p, a)) + w * static_cast<double>(m.at(i1, p, a)));
       const double c0 = static_cast<double>(m.conf(i, p)), c1 = static_cast<double>(m.conf(i1, p));
       out.conf(j, p) = (c0 == 0 || (w > 0 && c1 == 0)) ? T(0) : static_cast<T>((1 - w) * c0 + w * c1);
     }

@@ -27,10 +27,10 @@ namespace freemo::motion {
 
 /// Names, tree and dimension of a motion's points. parents[i] is the index of point i's parent, or -1 for a root.
 struct Skeleton {
-  std::string name;                  ///< "freemo54", "body25_hands", or the BVH file's stem
-  std::size_t dims = 2;              ///< coordinates per point: 2 or 3
-  std::vector<std::string> joints;   ///< one name per point, unique
-  std::vector<int> parents;          ///< same length as joints; -1 = root
+  std::string name;                 ///< "freemo54", "body25_hands", or the BVH file's stem
+  std::size_t dims = 2;             ///< coordinates per point: 2 or 3
+  std::vector<std::string> joints;  ///< one name per point, unique
+  std::vector<int> parents;         ///< same length as joints; -1 = root
 
   std::size_t size() const { return joints.size(); }
 
@@ -145,8 +145,8 @@ inline Skeleton freemo54() {
   Skeleton s;
   s.name = "freemo54";
   s.dims = 2;
-  s.joints = {"Nose", "Neck", "RShoulder", "RElbow", "RWrist", "LShoulder", "LElbow", "LWrist",
-              "REye", "LEye", "REar",      "LEar"};
+  s.joints = {"Nose",   "Neck",   "RShoulder", "RElbow", "RWrist", "LShoulder",
+              "LElbow", "LWrist", "REye",      "LEye",   "REar",   "LEar"};
   //            Nose Neck RSho RElb RWr LSho LElb LWr REye LEye REar LEar
   s.parents = {1, -1, 1, 2, 3, 1, 5, 6, 0, 0, 8, 9};
   for (const char* side : {"L", "R"}) {
@@ -162,9 +162,9 @@ inline Skeleton body25_hands() {
   Skeleton s;
   s.name = "body25_hands";
   s.dims = 2;
-  s.joints = {"Nose",  "Neck",  "RShoulder", "RElbow",    "RWrist", "LShoulder", "LElbow",    "LWrist", "MidHip",
-              "RHip",  "RKnee", "RAnkle",    "LHip",      "LKnee",  "LAnkle",    "REye",      "LEye",   "REar",
-              "LEar",  "LBigToe", "LSmallToe", "LHeel",   "RBigToe", "RSmallToe", "RHeel"};
+  s.joints = {"Nose", "Neck",    "RShoulder", "RElbow", "RWrist",  "LShoulder", "LElbow", "LWrist", "MidHip",
+              "RHip", "RKnee",   "RAnkle",    "LHip",   "LKnee",   "LAnkle",    "REye",   "LEye",   "REar",
+              "LEar", "LBigToe", "LSmallToe", "LHeel",  "RBigToe", "RSmallToe", "RHeel"};
   s.parents = {1, -1, 1, 2, 3, 1, 5, 6, 1, 8, 9, 10, 8, 12, 13, 0, 0, 15, 16, 14, 19, 14, 11, 22, 11};
   for (const char* side : {"L", "R"}) {
     const int offset = static_cast<int>(s.joints.size());

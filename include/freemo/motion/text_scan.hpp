@@ -103,7 +103,8 @@ class Tokens {
   /// The next token; format_error "unexpected end of file, expected <what>" at the end.
   std::string_view next(const char* what) {
     skip();
-    if (line_ >= lines_.size()) fail_at(source_, lines_.size(), std::string("unexpected end of file, expected ") + what);
+    if (line_ >= lines_.size())
+      fail_at(source_, lines_.size(), std::string("unexpected end of file, expected ") + what);
     const std::string_view l = lines_[line_];
     const std::size_t b = pos_;
     while (pos_ < l.size() && !is_space(l[pos_])) ++pos_;
