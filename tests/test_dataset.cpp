@@ -237,7 +237,8 @@ TEST_CASE("windows, labels and statistics match the numpy expectations") {
   const Split splits[3] = {Split::train, Split::val, Split::test};
   for (std::size_t i = 0; i < 3; ++i) {
     CAPTURE(names[i]);
-    const Tensor<double> expected = io::load_npy<double>(fixtures / "expected" / (std::string(names[i]) + "_labels.npy"));
+    const Tensor<double> expected =
+        io::load_npy<double>(fixtures / "expected" / (std::string(names[i]) + "_labels.npy"));
     const auto w = d.windows(splits[i]);
     int counts[3] = {0, 0, 0};
     for (std::size_t k = 0; k < w.size(); ++k) {
@@ -298,7 +299,8 @@ TEST_CASE("batches: FreeMo's (B, 108, T) layout, normalised poses, rhythm target
         REQUIRE(b.poses(k, j, t) == doctest::Approx((c.frames(st + 25 + t, j) - s.mean(j)) / s.stddev(j)));
         mean += b.poses(k, j, t) / 25;
       }
-      for (std::size_t t = 0; t < 25; ++t) REQUIRE(std::abs(b.rhythm_target(k, j, t) - (b.poses(k, j, t) - mean)) < 1e-12);
+      for (std::size_t t = 0; t < 25; ++t)
+        REQUIRE(std::abs(b.rhythm_target(k, j, t) - (b.poses(k, j, t) - mean)) < 1e-12);
     }
   }
   // Audio = python_speech_features' psf_dev rows of M_i's frames [s + 25, s + 50).

@@ -189,7 +189,8 @@ TEST_CASE("TED windows: auto_label on every ordered pair of a speaker's windows,
     Tensor<double> ref;
     if (cross_check) {
       const fs::path out = dir / (std::string(s.file) + ".npy");
-      const std::string cmd = "'" + python() + "' '" + (repo_root / "tests" / "reference" / "auto_label_reference.py").string() +
+      const fs::path script = repo_root / "tests" / "reference" / "auto_label_reference.py";
+      const std::string cmd = "'" + python() + "' '" + script.string() +
                               "' pairs '" + pose_file(s).string() + "' '" + out.string() + "'";
       REQUIRE_MESSAGE(std::system(cmd.c_str()) == 0, "the reference failed: " << cmd);
       ref = io::load_npy<double>(out);
@@ -222,8 +223,8 @@ TEST_CASE("TED windows: auto_label on every ordered pair of a speaker's windows,
         }
         ++compared;
       }
-    MESSAGE(std::string(s.official) << " (" << std::string(s.file) << "), 4096 pairs: label -1: " << counts[0] << ", 0: " << counts[1]
-                       << ", 1: " << counts[2]);
+    MESSAGE(std::string(s.official) << " (" << std::string(s.file) << "), 4096 pairs: label -1: " << counts[0]
+                                     << ", 0: " << counts[1] << ", 1: " << counts[2]);
     for (int k = 0; k < 3; ++k) total[k] += counts[k];
   }
   MESSAGE("all speakers: -1: " << total[0] << ", 0: " << total[1] << ", 1: " << total[2] << "; compared with numpy: "

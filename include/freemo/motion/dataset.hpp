@@ -74,7 +74,7 @@
 
 namespace freemo::motion {
 
-// ---- splits ----------------------------------------------------------------------------------------------------------
+// ---- splits ---------------------------------------------------------------------------------------------------------
 
 enum class Split : std::uint8_t { train = 0, val = 1, test = 2 };
 
@@ -134,7 +134,7 @@ inline Split draw_split(std::string_view key, const SplitOptions& opt) {
   return Split::test;
 }
 
-// ---- manifest --------------------------------------------------------------------------------------------------------
+// ---- manifest -------------------------------------------------------------------------------------------------------
 
 /// One clip of a manifest.
 struct ManifestEntry {
@@ -337,7 +337,7 @@ inline std::vector<Split> assign_splits(const Manifest& m, const SplitOptions& o
   return out;
 }
 
-// ---- clips and windows -----------------------------------------------------------------------------------------------
+// ---- clips and windows ----------------------------------------------------------------------------------------------
 
 /// A loaded clip: localised frames, confidences, audio features.
 template <class T = float>
@@ -560,7 +560,8 @@ class Dataset {
         }
         std::copy(c.frames.data() + s * dims, c.frames.data() + (s + 2 * half) * dims, w.data());
         const int label = auto_label(w, lo);
-        const WindowRef r{static_cast<std::uint32_t>(i), static_cast<std::uint32_t>(s), static_cast<std::int8_t>(label)};
+        const WindowRef r{static_cast<std::uint32_t>(i), static_cast<std::uint32_t>(s),
+                          static_cast<std::int8_t>(label)};
         d.windows_[static_cast<std::size_t>(c.split)].push_back(r);
         if (label >= 0) d.by_label_[static_cast<std::size_t>(c.split)][static_cast<std::size_t>(label)].push_back(r);
       }
@@ -580,7 +581,8 @@ class Dataset {
   [[nodiscard]] std::span<const WindowRef> windows(Split s) const { return windows_[static_cast<std::size_t>(s)]; }
   /// The windows of a split with label 1 (pose mode) or 0 (rhythm mode).
   [[nodiscard]] std::span<const WindowRef> windows(Split s, int label) const {
-    if (label != 0 && label != 1) throw value_error("Dataset::windows: label must be 0 or 1, not " + std::to_string(label));
+    if (label != 0 && label != 1)
+      throw value_error("Dataset::windows: label must be 0 or 1, not " + std::to_string(label));
     return by_label_[static_cast<std::size_t>(s)][static_cast<std::size_t>(label)];
   }
 
@@ -640,7 +642,7 @@ class Dataset {
   std::vector<WindowRef> by_label_[3][2];
 };
 
-// ---- sampling --------------------------------------------------------------------------------------------------------
+// ---- sampling -------------------------------------------------------------------------------------------------------
 
 /// Uniform integer in [0, n) without modulo bias.
 inline std::size_t uniform_index(Rng& rng, std::size_t n) {
