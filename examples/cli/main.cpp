@@ -6,6 +6,7 @@
 #include <string>
 #include <vector>
 
+#include "cli/cmd_convert.hpp"
 #include "cli/cmd_features.hpp"
 #include "cli/cmd_inspect.hpp"
 #include "freemo/version.hpp"
@@ -17,6 +18,7 @@ int main(int argc, char** argv) {
   app.footer("Run `freemo <subcommand> --help` for the options of a subcommand.");
 
   const std::vector<freemo::cli::Command> commands = {
+      freemo::cli::add_convert(app),
       freemo::cli::add_features(app),
       freemo::cli::add_inspect(app),
   };
