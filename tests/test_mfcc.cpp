@@ -198,8 +198,9 @@ TEST_CASE("float compute stays close on speech (measured, not a parity claim)") 
   const Audio a = read_audio(fixtures / "speech_a.wav");
   for (const std::string p : {"psf_paper", "psf_dev", "kaldi"}) {
     const Tensor<double> g = io::load_npy<double>(golden_mfcc / ("speech_a." + p + ".npy"));
-    // Float FFT rounding is ~1e-7 of a frame's peak; filters 60 dB below it lose ~1e-3 in their log.
-    check_close(Mfcc<float, float>(preset(p)).compute(a.samples), g, 5e-2, "speech_a " + p + " <float, float>");
+    // Float FFT rounding is ~1e-7 of a frame's peak, so filters far below it lose accuracy in their log: measured
+    // 5e-5 (psf) and 4e-4 (kaldi) here, up to 1.2e-4 on the real clips.
+    check_close(Mfcc<float, float>(preset(p)).compute(a.samples), g, 2e-3, "speech_a " + p + " <float, float>");
   }
 }
 

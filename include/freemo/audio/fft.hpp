@@ -124,7 +124,7 @@ class RealFft {
  public:
   using scalar_type = T;
 
-  explicit RealFft(std::size_t n, FftRigor rigor = FftRigor::measure) : n_(n), plan_(cached_plan(n, rigor)) {}
+  explicit RealFft(std::size_t n, FftRigor rigor = FftRigor::estimate) : n_(n), plan_(cached_plan(n, rigor)) {}
 
   std::size_t size() const { return n_; }
   /// Number of complex outputs, n/2 + 1.

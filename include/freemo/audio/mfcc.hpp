@@ -10,13 +10,16 @@
 //   -> triangular mel filters -> log with floor -> DCT-II (orthonormal, first num_coefficients rows)
 //   -> lifter 1 + (L/2) sin(pi n / L) -> C0 := log energy.
 //
-// Speed: the FFT plan is cached process-wide (fft.hpp); each mel filter is stored as its non-zero bin range with its
+// Speed: the FFT plan is cached process-wide (fft.hpp; FFTW_ESTIMATE by default: as fast as FFTW_MEASURE for these
+// sizes on the machines measured, with no planning time and the same plan, hence the same bits, in every run); each mel filter is stored as its non-zero bin range with its
 // weights; the DCT and the lifter are one precomputed (num_coefficients x num_filters) matrix; a Workspace holds every
 // per-call buffer, so compute(samples, out, workspace) allocates nothing.
 //
-// Accuracy: with C = double the psf presets reproduce python_speech_features (float64 numpy) to about 1e-9 on real
-// speech; log(0) never happens (the floors), so silent frames give log(eps) exactly as psf does. With C = float,
-// log-energies of filters far below the frame's peak inherit float FFT rounding (errors of order 1e-3 on such frames).
+// Accuracy: with C = double the psf presets reproduce python_speech_features (float64 numpy) to about 1e-11 on real
+// speech (measured 1.3e-12 / 4.9e-12 on the real clips); log(0) never happens (the floors), so silent frames give
+// log(eps) exactly as psf does. With C = float, log-energies of filters far below the frame's peak inherit float FFT
+// rounding: measured up to 1.2e-4 (psf presets, real clips) and 4e-4 (kaldi, fixtures), so use C = double (the
+// default) where 1e-4 parity matters.
 //
 // Threads: a Mfcc is immutable after construction; call it from several threads, each with its own Workspace (the
 // overloads without one make a local Workspace).
@@ -60,7 +63,7 @@ class Mfcc {
   };
 
   /// Validates the options (value_error) and precomputes window, filterbank, DCT and the FFT plan.
-  explicit Mfcc(MfccOptions options, FftRigor rigor = FftRigor::measure)
+  explicit Mfcc(MfccOptions options, FftRigor rigor = FftRigor::estimate)
       : opt_((options.validate(), std::move(options))), fft_(opt_.fft_size, rigor) {
     build_window();
     if (opt_.filterbank == Filterbank::psf)
@@ -161,21 +164,29 @@ class Mfcc {
         if (has_prev && valid > 0) f[0] = f[0] - pre * prev_scaled;
       }
     } else {
-      // Kaldi: the frame alone (zero-padded past the signal), DC removal, raw energy, per-frame pre-emphasis.
+      // Kaldi: the frame alone (zero-padded past the signal), DC removal, raw energy, per-frame pre-emphasis and the
+      // window, fused into two passes.
+      C mean = 0;
       if (opt_.remove_dc_offset) {
         C sum = 0;
         for (std::size_t i = 0; i < L; ++i) sum += f[i];
-        const C mean = sum / static_cast<C>(L);
-        for (std::size_t i = 0; i < L; ++i) f[i] -= mean;
+        mean = sum / static_cast<C>(L);
       }
-      if (opt_.energy == Energy::raw)
-        for (std::size_t i = 0; i < L; ++i) raw_energy += f[i] * f[i];
-      if (pre != C(0)) {
-        for (std::size_t i = L - 1; i > 0; --i) f[i] -= pre * f[i - 1];
-        if (opt_.preemphasis_mode == Preemphasis::per_frame) f[0] -= pre * f[0];
+      for (std::size_t i = 0; i < L; ++i) {
+        f[i] -= mean;
+        raw_energy += f[i] * f[i];
+      }
+      const C* w = window_.empty() ? nullptr : window_.data();
+      const C first = opt_.preemphasis_mode == Preemphasis::per_frame ? f[0] - pre * f[0] : f[0];
+      if (w) {
+        for (std::size_t i = L - 1; i > 0; --i) f[i] = (f[i] - pre * f[i - 1]) * w[i];
+        f[0] = first * w[0];
+      } else {
+        for (std::size_t i = L - 1; i > 0; --i) f[i] = f[i] - pre * f[i - 1];
+        f[0] = first;
       }
     }
-    if (!window_.empty())
+    if (opt_.preemphasis_mode == Preemphasis::whole_signal && !opt_.remove_dc_offset && !window_.empty())
       for (std::size_t i = 0; i < L; ++i) f[i] *= window_[i];
     for (std::size_t i = L; i < opt_.fft_size; ++i) f[i] = C(0);
 
