@@ -1,10 +1,6 @@
 // Switch pseudo-labels (freemo/motion/auto_label.hpp) on project-made synthetic windows whose hand moves are designed
 // to trigger or not trigger each cue: the cue values are checked against hand computations, and every value and label
 // against the goldens of the numpy reference (tests/reference/auto_label_reference.py, tests/golden/auto_label/).
-// GCC 12 reports a false -Wrestrict inside std::string's operator+ when io/npy.hpp's header_value is inlined here.
-#if defined(__GNUC__) && !defined(__clang__)
-#pragma GCC diagnostic ignored "-Wrestrict"
-#endif
 #include <doctest/doctest.h>
 
 #include <cmath>

@@ -1,9 +1,6 @@
 // Datasets (freemo/motion/dataset.hpp): manifests and their errors, seeded splits, folder scans, windows, labels,
 // statistics, batches and epochs, on the project's fixtures (tests/fixtures/dataset, made by make_fixtures.py with
 // numpy expectations; audio: the espeak-ng fixtures, whose psf_dev MFCC goldens are in tests/golden/mfcc).
-#if defined(__GNUC__) && !defined(__clang__)
-#pragma GCC diagnostic ignored "-Wrestrict"  // GCC 12 false positive in std::string operator+ (io/npy.hpp, inlined)
-#endif
 #include <doctest/doctest.h>
 
 #include <algorithm>

@@ -7,9 +7,6 @@
 //     50 frames) with the speaker's official thresholds: the label counts are reported, all three labels occur, and
 //     every cue value and label agrees with tests/reference/auto_label_reference.py (run with /usr/bin/python3, or
 //     $FREEMO_PYTHON, when numpy is available there; otherwise that comparison is skipped with a message).
-#if defined(__GNUC__) && !defined(__clang__)
-#pragma GCC diagnostic ignored "-Wrestrict"  // GCC 12 false positive in std::string operator+ (io/npy.hpp, inlined)
-#endif
 #include <doctest/doctest.h>
 
 #include <cmath>

@@ -56,6 +56,8 @@ class Case:
         self.name = name
         self.description = description
         self.dir = os.path.join(GOLDEN, name)
+        if os.path.isdir(self.dir):
+            shutil.rmtree(self.dir)
         os.makedirs(self.dir)
         self.files = []
         seed_for(name + "/case")  # a stream of its own, independent of what the caller drew from seed_for(name)
@@ -443,9 +445,17 @@ def optimisers():
 # ---- main -----------------------------------------------------------------------------------------------------------
 
 def main():
-    if os.path.isdir(GOLDEN):
-        shutil.rmtree(GOLDEN)
-    os.makedirs(GOLDEN)
+    # Only this script's cases are replaced: tests/golden also holds goldens of other reference scripts (mfcc/,
+    # auto_label/). Cases listed in the previous MANIFEST.txt are removed first, so a dropped case leaves nothing.
+    manifest = os.path.join(GOLDEN, "MANIFEST.txt")
+    if os.path.exists(manifest):
+        with open(manifest) as f:
+            for line in f:
+                if line.startswith("[") and line.rstrip().endswith("]"):
+                    old = os.path.join(GOLDEN, line.strip()[1:-1])
+                    if os.path.isdir(old):
+                        shutil.rmtree(old)
+    os.makedirs(GOLDEN, exist_ok=True)
     layers()
     recurrent("lstm_state", nn.LSTM, with_state=True)
     recurrent("lstm_zero_state", nn.LSTM, with_state=False)

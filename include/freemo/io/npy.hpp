@@ -46,7 +46,10 @@ inline std::size_t skip_space(std::string_view s, std::size_t i) {
 
 /// Value text of `'key': value` in the header dictionary (quoted strings without quotes, tuples with parentheses).
 inline std::string header_value(const std::filesystem::path& path, std::string_view dict, std::string_view key) {
-  const std::string quoted1 = "'" + std::string(key) + "'", quoted2 = "\"" + std::string(key) + "\"";
+  // Built by appends: `"'" + std::string(key)` trips GCC 12's false -Wrestrict (bug 105651) when inlined.
+  std::string quoted1(1, '\''), quoted2(1, '"');
+  quoted1.append(key).push_back('\'');
+  quoted2.append(key).push_back('"');
   std::size_t k = dict.find(quoted1);
   if (k == std::string_view::npos) k = dict.find(quoted2);
   if (k == std::string_view::npos) npy_fail(path, "header has no '" + std::string(key) + "'");
