@@ -1,0 +1,76 @@
+// The two branches of FreeMo (paper sec. 3.2-3.3, Fig. 2) as flat structs of named policy members, each checked
+// against its role's concept at this composition point, with compile-time offsets into the model's one parameter
+// buffer and PyTorch-like dotted names ("encoder.rnn.weight_ih_l0", ...).
+//
+//   PoseModeBranch<Enc, PostEnc, LatDec, Dec, Prior>  members encoder, posterior, latent_decoder, decoder, prior
+//   RhythmicBranch<Gr>                                member generator
+#pragma once
+
+#include <cstddef>
+#include <string>
+#include <type_traits>
+
+#include "freemo/model/concepts.hpp"
+#include "freemo/model/parts.hpp"
+
+namespace freemo::model {
+
+template <class Enc, class PostEnc, class LatDec, class Dec, class Pr>
+struct PoseModeBranch {
+  static_assert(check_motion_encoder<Enc>(), "PoseModeBranch: Enc must model freemo::model::MotionEncoder");
+  static_assert(check_posterior_encoder<PostEnc>(), "PoseModeBranch: PostEnc must model PosteriorEncoder");
+  static_assert(check_latent_decoder<LatDec>(), "PoseModeBranch: LatDec must model LatentDecoder");
+  static_assert(check_motion_decoder<Dec>(), "PoseModeBranch: Dec must model MotionDecoder");
+  static_assert(check_prior<Pr>(), "PoseModeBranch: Pr must model Prior");
+  using scalar_type = typename Enc::scalar_type;
+  using T = scalar_type;
+  static_assert(std::is_same_v<typename PostEnc::scalar_type, T> && std::is_same_v<typename LatDec::scalar_type, T> &&
+                    std::is_same_v<typename Dec::scalar_type, T> && std::is_same_v<typename Pr::scalar_type, T>,
+                "PoseModeBranch: all policies must use the same scalar_type");
+  static_assert(PostEnc::style_dim == Enc::style_dim, "PoseModeBranch: posterior style_dim != encoder style_dim");
+  static_assert(LatDec::content_dim == Enc::content_dim && LatDec::style_dim == Enc::style_dim,
+                "PoseModeBranch: latent decoder content/style sizes differ from the encoder's");
+  static_assert(LatDec::latent_dim == PostEnc::latent_dim && Pr::latent_dim == PostEnc::latent_dim,
+                "PoseModeBranch: posterior, latent decoder and prior must agree on latent_dim");
+  static_assert(Dec::pose_dim == Enc::pose_dim, "PoseModeBranch: decoder pose_dim != encoder pose_dim");
+
+  static constexpr std::size_t pose_dim = Enc::pose_dim, content_dim = Enc::content_dim,
+                               style_dim = Enc::style_dim, latent_dim = PostEnc::latent_dim;
+  static constexpr auto off = detail::offsets<Enc, PostEnc, LatDec, Dec>();
+  static constexpr std::size_t parameter_count = off[3] + nn::parameter_count_v<Dec>;
+
+  Enc encoder{};
+  PostEnc posterior{};
+  LatDec latent_decoder{};
+  Dec decoder{};
+  Pr prior{};
+
+  void describe(ParameterTable& t, const Scope& s) const {
+    detail::describe_at(encoder, t, s, "encoder", off[0]);
+    detail::describe_at(posterior, t, s, "posterior", off[1]);
+    detail::describe_at(latent_decoder, t, s, "latent_decoder", off[2]);
+    detail::describe_at(decoder, t, s, "decoder", off[3]);
+  }
+  void initialize(T* p, T*, Rng& rng) const {
+    detail::initialize_at(encoder, p, rng, off[0]);
+    detail::initialize_at(posterior, p, rng, off[1]);
+    detail::initialize_at(latent_decoder, p, rng, off[2]);
+    detail::initialize_at(decoder, p, rng, off[3]);
+  }
+};
+
+template <class Gr>
+struct RhythmicBranch {
+  static_assert(check_rhythm_generator<Gr>(), "RhythmicBranch: Gr must model freemo::model::RhythmGenerator");
+  using scalar_type = typename Gr::scalar_type;
+  using T = scalar_type;
+  static constexpr std::size_t audio_dim = Gr::audio_dim, pose_dim = Gr::pose_dim;
+  static constexpr std::size_t parameter_count = nn::parameter_count_v<Gr>;
+
+  Gr generator{};
+
+  void describe(ParameterTable& t, const Scope& s) const { detail::describe_at(generator, t, s, "generator", 0); }
+  void initialize(T* p, T*, Rng& rng) const { detail::initialize_at(generator, p, rng, 0); }
+};
+
+}  // namespace freemo::model

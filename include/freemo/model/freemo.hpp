@@ -1,0 +1,305 @@
+// FreeMo<PoseBranch, RhythmBranch>: the whole model (paper sec. 3, Fig. 2) as a flat struct of its two branches,
+// the forward and backward of the training objective of one batch of windows of one mode (official HEAD
+// freeMo_dev.py L692-832 loss structure with the paper model's paths), one prediction step for inference
+// (official generate_on_audio.py `evaluate`, freeMo_dev.py infer_on_audio L834-916), and `Parameters<Net>`, the one
+// contiguous parameter and gradient buffer with named views.
+//
+// Modes (switch label c_i): trans (c = 1): z = mu + exp(logvar / 2) eps in training, z ~ prior at inference;
+// zero (c = 0): z = 0 and the rhythm G_r(audio) is added to the pose-mode prediction.
+// The struct is const during forward and backward: all per-call state is in `Workspace`, so threads share it.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <span>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "freemo/core/error.hpp"
+#include "freemo/core/random.hpp"
+#include "freemo/model/branches.hpp"
+#include "freemo/model/losses.hpp"
+#include "freemo/nn/loss.hpp"
+#include "freemo/nn/model.hpp"
+
+namespace freemo::model {
+
+/// The switch label of a window or chunk.
+enum class Mode { zero = 0, trans = 1 };
+
+/// One batch of training windows: M_{i-1}, M_i (B, P, T), their confidences (empty: all ones), the audio chunk of
+/// M_i (B, A, La; needed in zero mode) and the reparameterisation noise eps (B, L) (empty: drawn from ctx.seed).
+template <class T>
+struct Window {
+  Tensor<T> history;
+  Tensor<T> future;
+  Tensor<T> confidence;
+  Tensor<T> audio;
+  Tensor<T> noise;
+};
+
+/// What a training forward produced.
+template <class T>
+struct Outputs {
+  Tensor<T> prediction;       ///< (B, P, T): pose-mode prediction (+ rhythm in zero mode)
+  Tensor<T> pose_prediction;  ///< f_dec(h_dec(z, e_{i-1}))
+  Tensor<T> rhythm;           ///< G_r(audio) (zero mode)
+  Tensor<T> mu, logvar, z;    ///< (B, L)
+  Tensor<T> recon_history, recon_future;  ///< L_reg reconstructions
+  Tensor<T> e_history, e_future;          ///< embeddings
+};
+
+template <class PoseBranch, class RhythmBranch>
+struct FreeMo {
+  using scalar_type = typename PoseBranch::scalar_type;
+  using T = scalar_type;
+  static_assert(std::is_same_v<typename RhythmBranch::scalar_type, T>, "FreeMo: both branches need one scalar_type");
+  static_assert(RhythmBranch::pose_dim == PoseBranch::pose_dim, "FreeMo: the branches' pose_dim differ");
+  static constexpr std::size_t pose_dim = PoseBranch::pose_dim, audio_dim = RhythmBranch::audio_dim,
+                               content_dim = PoseBranch::content_dim, style_dim = PoseBranch::style_dim,
+                               latent_dim = PoseBranch::latent_dim;
+  static constexpr std::size_t rhythm_offset = PoseBranch::parameter_count;
+  static constexpr std::size_t parameter_count = PoseBranch::parameter_count + RhythmBranch::parameter_count;
+
+  using Enc = std::remove_cvref_t<decltype(PoseBranch::encoder)>;
+  using Post = std::remove_cvref_t<decltype(PoseBranch::posterior)>;
+  using LatDec = std::remove_cvref_t<decltype(PoseBranch::latent_decoder)>;
+  using Dec = std::remove_cvref_t<decltype(PoseBranch::decoder)>;
+  using Gr = std::remove_cvref_t<decltype(RhythmBranch::generator)>;
+
+  PoseBranch pose{};
+  RhythmBranch rhythm{};
+
+  /// Per-call state of one objective or prediction call.
+  struct Workspace {
+    typename Enc::workspace_type enc_his, enc_fut;
+    typename Post::workspace_type post;
+    typename LatDec::workspace_type lat, lat_rh, lat_rf;
+    typename Dec::workspace_type dec, dec_rh, dec_rf;
+    typename Gr::workspace_type gr;
+    DecoderCode<T> code, code_rh, code_rf, g_code, g_code_rh, g_code_rf;
+    Tensor<T> his_style, fut_style, eps, mask, centred, g_pred, g_tmp, g_rhythm, g_mu, g_logvar, g_z, g_mu2,
+        g_logvar2, g_his_style, g_fut_style, g_e_his, g_e_fut, g_e_tmp, g_recon;
+  };
+
+  static std::string type_name() {
+    return "FreeMo<" + nn::layer_type_name<Enc>() + "," + nn::layer_type_name<Post>() + "," +
+           nn::layer_type_name<LatDec>() + "," + nn::layer_type_name<Dec>() + "," + nn::layer_type_name<Gr>() + ">";
+  }
+
+  void describe(ParameterTable& t, const Scope& s) const {
+    pose.describe(t, s.child("pose", 0, 0));
+    rhythm.describe(t, s.child("rhythm", rhythm_offset, 0));
+  }
+  void initialize(T* p, T*, Rng& rng) const {
+    pose.initialize(p, nullptr, rng);
+    rhythm.initialize(p + rhythm_offset, nullptr, rng);
+  }
+
+  // weights of each policy inside the model's buffer
+  static Weights<T> enc_w(Weights<T> w) { return w.at(PoseBranch::off[0], 0); }
+  static Weights<T> post_w(Weights<T> w) { return w.at(PoseBranch::off[1], 0); }
+  static Weights<T> lat_w(Weights<T> w) { return w.at(PoseBranch::off[2], 0); }
+  static Weights<T> dec_w(Weights<T> w) { return w.at(PoseBranch::off[3], 0); }
+  static Weights<T> gr_w(Weights<T> w) { return w.at(rhythm_offset, 0); }
+
+  /// Forward of the training objective of one batch of `mode` windows; with `grads` (not null) also its backward,
+  /// ACCUMULATING d(total)/d(parameters) into grads (parameter_count entries). `step` drives the annealed weights.
+  LossTerms objective(const Context& ctx, Weights<T> w, Mode mode, const Window<T>& in, const LossOptions& opt,
+                      std::uint64_t step, T* grads, Outputs<T>& out, Workspace& ws) const {
+    opt.validate();
+    const std::string who = "FreeMo::objective";
+    if (in.history.dimension() != 3 || in.history.shape()[1] != pose_dim || in.history.shape()[2] == 0)
+      require_shape(who, "history", in.history, {0, pose_dim, 1});
+    if (in.future.dimension() != 3 || in.future.shape()[0] != in.history.shape()[0] ||
+        in.future.shape()[1] != pose_dim || in.future.shape()[2] == 0)
+      require_shape(who, "future", in.future, {in.history.shape()[0], pose_dim, 1});
+    const std::size_t B = in.history.shape()[0], steps = in.future.shape()[2];
+    const bool trans = mode == Mode::trans;
+    const auto& enc = pose.encoder;
+    const auto& post = pose.posterior;
+    const auto& lat = pose.latent_decoder;
+    const auto& dec = pose.decoder;
+    const auto& gr = rhythm.generator;
+
+    // ---- forward
+    enc.forward(ctx.child(0), enc_w(w), in.history, out.e_history, ws.enc_his);
+    enc.forward(ctx.child(1), enc_w(w), in.future, out.e_future, ws.enc_fut);
+    detail::take_columns(out.e_history, content_dim, style_dim, ws.his_style);
+    detail::take_columns(out.e_future, content_dim, style_dim, ws.fut_style);
+    post.forward(ctx.child(2), post_w(w), ws.his_style, ws.fut_style, out.mu, out.logvar, ws.post);
+    if (trans) {
+      if (in.noise.dimension() != 0 && in.noise.size() != 0) {
+        require_same_shape(who, "noise", in.noise, "mu", out.mu);
+        ws.eps = in.noise;
+      } else {
+        Rng rng(ctx.child(3).seed);
+        ws.eps = nn::standard_normal<T>(shape_of(out.mu), rng);
+      }
+      nn::reparameterize(out.mu, out.logvar, ws.eps, out.z);
+    } else {
+      out.z = Tensor<T>::from_shape(shape_of(out.mu));
+      out.z.fill(T(0));
+    }
+    lat.forward(ctx.child(4), lat_w(w), out.z, out.e_history, ws.code, ws.lat);
+    dec.forward(ctx.child(5), dec_w(w), ws.code, steps, out.pose_prediction, ws.dec);
+    require_same_shape(who, "decoder output", out.pose_prediction, "future", in.future);
+    out.prediction = out.pose_prediction;
+    if (!trans) {
+      if (in.audio.dimension() != 3 || in.audio.shape()[0] != B || in.audio.shape()[1] != audio_dim)
+        require_shape(who, "audio", in.audio, {B, audio_dim, 0});
+      gr.forward(ctx.child(6), gr_w(w), in.audio, out.rhythm, ws.gr);
+      require_same_shape(who, "rhythm output", out.rhythm, "future", in.future);
+      as_vector(out.prediction) += as_vector(out.rhythm);
+    } else {
+      out.rhythm = Tensor<T>();
+    }
+    lat.reconstruct(ctx.child(7), lat_w(w), out.e_history, ws.code_rh, ws.lat_rh);
+    dec.forward(ctx.child(8), dec_w(w), ws.code_rh, in.history.shape()[2], out.recon_history, ws.dec_rh);
+    lat.reconstruct(ctx.child(9), lat_w(w), out.e_future, ws.code_rf, ws.lat_rf);
+    dec.forward(ctx.child(10), dec_w(w), ws.code_rf, steps, out.recon_future, ws.dec_rf);
+
+    // ---- losses
+    LossTerms L;
+    L.w_rec = opt.keypoint.at(step);
+    L.w_vae = trans ? opt.kl.at(step) : opt.zero_latent.at(step);
+    L.w_rhythm = trans ? 0.0 : opt.audio.at(step);
+    L.w_reg = opt.recon_input.at(step);
+    L.w_velocity = opt.velocity.at(step);
+    const bool g = grads != nullptr;
+    if (trans) {
+      ws.mask = confidence_mask(in.confidence, in.future, opt.confidence_threshold);
+      L.rec = nn::mse_loss(out.prediction, in.future, g ? &ws.g_pred : nullptr, &ws.mask);
+      L.vae = gated_kl(out.mu, out.logvar, opt.kl_tolerance, g ? &ws.g_mu : nullptr, g ? &ws.g_logvar : nullptr);
+    } else {
+      L.rec = nn::mse_loss(out.prediction, in.future, g ? &ws.g_pred : nullptr);
+      L.vae = zero_latent_loss(out.mu, out.logvar, opt.zero_latent_form, g ? &ws.g_mu : nullptr,
+                               g ? &ws.g_logvar : nullptr);
+      ws.centred = temporally_centred(in.future);
+      L.rhythm = nn::mse_loss(out.rhythm, ws.centred, g ? &ws.g_rhythm : nullptr);
+    }
+    L.velocity = velocity_loss(out.prediction, in.future, in.history, opt.velocity_length, g ? &ws.g_tmp : nullptr);
+    Tensor<T> g_rh, g_rf;
+    L.reg = static_cast<double>(nn::mse_loss(out.recon_history, in.history, g ? &g_rh : nullptr)) +
+            static_cast<double>(nn::mse_loss(out.recon_future, in.future, g ? &g_rf : nullptr));
+    L.total = L.w_rec * L.rec + L.w_vae * L.vae + L.w_rhythm * L.rhythm + L.w_reg * L.reg + L.w_velocity * L.velocity;
+    if (!g) return L;
+
+    // ---- backward
+    const T wr = static_cast<T>(L.w_rec), wv = static_cast<T>(L.w_vae), wa = static_cast<T>(L.w_rhythm),
+            wg = static_cast<T>(L.w_reg), wl = static_cast<T>(L.w_velocity);
+    as_vector(ws.g_pred) = wr * as_vector(ws.g_pred) + wl * as_vector(ws.g_tmp);
+    if (!trans) {
+      ensure_shape_like(ws.g_tmp, ws.g_pred);
+      as_vector(ws.g_tmp) = as_vector(ws.g_pred) + wa * as_vector(ws.g_rhythm);
+      gr.backward(gr_w(w), grads + rhythm_offset, in.audio, out.rhythm, ws.g_tmp, nullptr, ws.gr);
+    }
+    dec.backward(dec_w(w), grads + PoseBranch::off[3], ws.g_pred, ws.g_code, ws.dec);
+    T* lat_g = grads + PoseBranch::off[2];
+    lat.backward(lat_w(w), lat_g, ws.g_code, trans ? &ws.g_z : nullptr, &ws.g_e_his, ws.lat);
+    as_vector(ws.g_mu) *= wv;
+    as_vector(ws.g_logvar) *= wv;
+    if (trans) {
+      nn::reparameterize_backward(out.mu, out.logvar, ws.eps, ws.g_z, &ws.g_mu2, &ws.g_logvar2);
+      as_vector(ws.g_mu) += as_vector(ws.g_mu2);
+      as_vector(ws.g_logvar) += as_vector(ws.g_logvar2);
+    }
+    post.backward(post_w(w), grads + PoseBranch::off[1], ws.g_mu, ws.g_logvar, &ws.g_his_style, &ws.g_fut_style,
+                  ws.post);
+    // L_reg
+    as_vector(g_rh) *= wg;
+    as_vector(g_rf) *= wg;
+    dec.backward(dec_w(w), grads + PoseBranch::off[3], g_rh, ws.g_code_rh, ws.dec_rh);
+    lat.reconstruct_backward(lat_w(w), lat_g, ws.g_code_rh, &ws.g_e_tmp, ws.lat_rh);
+    as_vector(ws.g_e_his) += as_vector(ws.g_e_tmp);
+    dec.backward(dec_w(w), grads + PoseBranch::off[3], g_rf, ws.g_code_rf, ws.dec_rf);
+    lat.reconstruct_backward(lat_w(w), lat_g, ws.g_code_rf, &ws.g_e_fut, ws.lat_rf);
+    const auto sc = static_cast<Eigen::Index>(style_dim);
+    as_matrix(ws.g_e_his).rightCols(sc) += as_matrix(ws.g_his_style);
+    as_matrix(ws.g_e_fut).rightCols(sc) += as_matrix(ws.g_fut_style);
+    enc.backward(enc_w(w), grads + PoseBranch::off[0], in.history, out.e_history, ws.g_e_his, nullptr, ws.enc_his);
+    enc.backward(enc_w(w), grads + PoseBranch::off[0], in.future, out.e_future, ws.g_e_fut, nullptr, ws.enc_fut);
+    return L;
+  }
+
+  /// One inference step (official evaluate / infer_on_audio): from the previous chunk (B, P, T) predict the next
+  /// `steps` frames; trans: z ~ prior from `rng`, zero: z = 0 plus G_r(audio (B, A, La)). Dropout off.
+  void predict(Weights<T> w, Mode mode, const Tensor<T>& previous, const Tensor<T>& audio, std::size_t steps,
+               Rng& rng, Tensor<T>& motion, Workspace& ws) const {
+    const Context ctx{};
+    Tensor<T> e, z;
+    pose.encoder.forward(ctx, enc_w(w), previous, e, ws.enc_his);
+    if (mode == Mode::trans) {
+      pose.prior.sample(z, e.shape()[0], rng);
+    } else {
+      z = Tensor<T>::from_shape({e.shape()[0], latent_dim});
+      z.fill(T(0));
+    }
+    pose.latent_decoder.forward(ctx, lat_w(w), z, e, ws.code, ws.lat);
+    pose.decoder.forward(ctx, dec_w(w), ws.code, steps, motion, ws.dec);
+    if (mode == Mode::zero) {
+      Tensor<T> r;
+      rhythm.generator.forward(ctx, gr_w(w), audio, r, ws.gr);
+      require_same_shape("FreeMo::predict", "rhythm output", r, "prediction", motion);
+      as_vector(motion) += as_vector(r);
+    }
+  }
+};
+
+/// A model description with its memory: parameters and gradients in one contiguous buffer each, named views from
+/// `table()` (the role of nn::Model for a network that is not a single-input layer). `objective` and `predict`
+/// through `weights()` are const and thread-safe with one Workspace per thread.
+template <class Net>
+class Parameters {
+ public:
+  using T = typename Net::scalar_type;
+  static constexpr std::size_t parameter_count = Net::parameter_count;
+
+  explicit Parameters(Net net = Net{}, std::uint64_t seed = 0)
+      : net_(std::move(net)), params_(parameter_count), grads_(parameter_count) {
+    net_.describe(table_, Scope{});
+    reinitialize(seed);
+  }
+  void reinitialize(std::uint64_t seed) {
+    Rng rng(seed);
+    net_.initialize(params_.data(), nullptr, rng);
+  }
+  [[nodiscard]] const Net& net() const { return net_; }
+  [[nodiscard]] const nn::ParameterTable& table() const { return table_; }
+  [[nodiscard]] std::span<T> parameters() { return params_; }
+  [[nodiscard]] std::span<const T> parameters() const { return params_; }
+  [[nodiscard]] std::span<T> gradients() { return grads_; }
+  [[nodiscard]] std::span<const T> gradients() const { return grads_; }
+  [[nodiscard]] Weights<T> weights() const { return Weights<T>{params_.data(), nullptr, nullptr}; }
+  void zero_grad() { std::fill(grads_.begin(), grads_.end(), T(0)); }
+
+  [[nodiscard]] std::span<T> parameter(std::string_view name) { return find(name, params_); }
+  [[nodiscard]] std::span<const T> parameter(std::string_view name) const {
+    const auto& i = info(name);
+    return std::span<const T>(params_.data() + i.offset, i.size());
+  }
+  [[nodiscard]] std::span<T> gradient(std::string_view name) { return find(name, grads_); }
+  [[nodiscard]] const nn::TensorInfo& info(std::string_view name) const {
+    for (const auto& i : table_.parameters)
+      if (i.name == name) return i;
+    throw value_error("no parameter named '" + std::string(name) + "' in " + Net::type_name());
+  }
+
+  /// Objective with this model's gradients as the accumulator (`train`: gradients accumulate).
+  LossTerms train_objective(const Context& ctx, Mode mode, const Window<T>& in, const LossOptions& opt,
+                            std::uint64_t step, Outputs<T>& out, typename Net::Workspace& ws) {
+    return net_.objective(ctx, weights(), mode, in, opt, step, grads_.data(), out, ws);
+  }
+
+ private:
+  std::span<T> find(std::string_view name, std::vector<T>& buf) {
+    const auto& i = info(name);
+    return std::span<T>(buf.data() + i.offset, i.size());
+  }
+  Net net_;
+  std::vector<T> params_, grads_;
+  nn::ParameterTable table_;
+};
+
+}  // namespace freemo::model

@@ -1,0 +1,199 @@
+// The terms of FreeMo's training objective and their options (paper eq. 5-11; official HEAD freeMo_dev.py
+// L692-832, src/losses/losses.py; paper-era argument list copied into Oct-2021 generate_on_audio.py L58-101):
+//
+//   L_rec   MSE(prediction, M_i); trans windows (c = 1) only over elements with confidence >= 0.01
+//   L_vae   c = 1: KL(N(mu, exp(logvar)) || N(0, I)), mean over the batch, 0 unless some sample's KL > kl_tolerance
+//           c = 0: L0, either the paper's ||mu|| + ||logvar|| (eq. 6; Frobenius norms over the batch, Sigma taken as
+//           the log-variance the network outputs) or the code's sum mu^2 + sum logvar^2
+//   L_r     MSE(G_r(A_i), M_i - mean_t M_i), zero mode only
+//   L_reg   MSE(f_dec(h_dec_recon(e_{i-1})), M_{i-1}) + MSE(f_dec(h_dec_recon(e_i)), M_i) (eq. 8), both modes
+//   L_vel   MSE of the first `velocity_length` velocities v_t = x_t - x_{t-1}, x_{-1} = last frame of M_{i-1}
+//
+// Every weight is a `LossWeight`: constant, or annealed as the official code does,
+// w(step) = weight - (weight - start) * decay^step (step = global iteration counter, from 1).
+// Defaults (`paper_loss_options`): the paper-era values of the Oct-2021 argument list, the one of the paper model:
+// keypoint 1, kl 1.0 annealed from 1e-5 (decay 0.99995), kl_tolerance 0.01, velocity 5.0 annealed from 1e-5
+// (0.99995), recon_input 0.001, zero_loss 1 (the code's sum-of-squares L0), audio 1, velocity_length 8.
+// `head_loss_options` gives the current official HEAD values (kl 0.001 annealed, tolerance 0.02, velocity 1,
+// recon 1, zero_loss 0).
+#pragma once
+
+#include <algorithm>
+#include <cmath>
+#include <cstddef>
+#include <cstdint>
+#include <string>
+
+#include "freemo/core/error.hpp"
+#include "freemo/core/tensor.hpp"
+#include "freemo/nn/loss.hpp"
+
+namespace freemo::model {
+
+/// A loss weight, constant or annealed: w(step) = weight - (weight - start) * decay^step.
+struct LossWeight {
+  double weight = 1.0;
+  bool annealed = false;
+  double start = 1e-5;
+  double decay = 0.99995;
+
+  [[nodiscard]] double at(std::uint64_t step) const {
+    if (!annealed) return weight;
+    return weight - (weight - start) * std::pow(decay, static_cast<double>(step));
+  }
+};
+
+/// Which form the zero-mode latent constraint L0 takes.
+enum class ZeroLatentLoss {
+  paper_norms,     ///< ||mu||_F + ||logvar||_F (paper eq. 6)
+  code_squares,    ///< sum mu^2 + sum logvar^2 (official code "L0")
+};
+
+struct LossOptions {
+  LossWeight keypoint{1.0};                        ///< L_rec
+  LossWeight kl{1.0, true, 1e-5, 0.99995};         ///< L_vae, c = 1
+  double kl_tolerance = 0.01;                      ///< KL gate: 0 unless some sample's KL exceeds it
+  LossWeight zero_latent{1.0};                     ///< L_vae, c = 0
+  ZeroLatentLoss zero_latent_form = ZeroLatentLoss::code_squares;
+  LossWeight audio{1.0};                           ///< L_r
+  LossWeight recon_input{0.001};                   ///< L_reg
+  LossWeight velocity{5.0, true, 1e-5, 0.99995};   ///< velocity loss
+  std::size_t velocity_length = 8;
+  double confidence_threshold = 0.01;              ///< L_rec mask in trans windows
+
+  void validate() const {
+    auto bad = [](const LossWeight& w) {
+      return !std::isfinite(w.weight) || w.weight < 0 || (w.annealed && (!(w.decay > 0) || !(w.decay <= 1)));
+    };
+    if (bad(keypoint) || bad(kl) || bad(zero_latent) || bad(audio) || bad(recon_input) || bad(velocity))
+      throw value_error("LossOptions: weights must be finite and >= 0, annealing decay in (0, 1]");
+    if (!(kl_tolerance >= 0)) throw value_error("LossOptions: kl_tolerance must be >= 0");
+    if (velocity_length == 0) throw value_error("LossOptions: velocity_length must be positive");
+  }
+};
+
+/// The paper-era defaults (Oct-2021 argument list), used with the paper model.
+inline LossOptions paper_loss_options() { return LossOptions{}; }
+
+/// The official HEAD defaults (freeMo_dev.py, src/config/freeMo.json).
+inline LossOptions head_loss_options() {
+  LossOptions o;
+  o.kl = LossWeight{0.001, true, 1e-5, 0.99995};
+  o.kl_tolerance = 0.02;
+  o.zero_latent = LossWeight{0.0};
+  o.recon_input = LossWeight{1.0};
+  o.velocity = LossWeight{1.0};
+  return o;
+}
+
+/// The value of each term (unweighted), the weights used and the weighted total.
+struct LossTerms {
+  double rec = 0, vae = 0, rhythm = 0, reg = 0, velocity = 0;
+  double w_rec = 0, w_vae = 0, w_rhythm = 0, w_reg = 0, w_velocity = 0;
+  double total = 0;
+};
+
+// ---- terms, each returning its value and writing its gradient(s) (nullptr skips) ----------------------------------
+
+/// KL with the batch tolerance gate (official KLLoss): mean of the per-sample KL, or 0 (zero gradients) when no
+/// sample's KL exceeds `tolerance`.
+template <class T>
+T gated_kl(const Tensor<T>& mu, const Tensor<T>& logvar, double tolerance, nn::out_t<T>* g_mu,
+           nn::out_t<T>* g_logvar) {
+  const Tensor<T> rows = nn::kl_standard_normal_rows(mu, logvar);
+  bool open = false;
+  for (auto v : rows) open = open || static_cast<double>(v) > tolerance;
+  if (open) return nn::kl_standard_normal(mu, logvar, g_mu, g_logvar);
+  if (g_mu) {
+    ensure_shape_like(*g_mu, mu);
+    g_mu->fill(T(0));
+  }
+  if (g_logvar) {
+    ensure_shape_like(*g_logvar, logvar);
+    g_logvar->fill(T(0));
+  }
+  return T(0);
+}
+
+/// L0: the zero-mode latent constraint in the chosen form.
+template <class T>
+T zero_latent_loss(const Tensor<T>& mu, const Tensor<T>& logvar, ZeroLatentLoss form, nn::out_t<T>* g_mu,
+                   nn::out_t<T>* g_logvar) {
+  require_same_shape("zero_latent_loss", "mu", mu, "logvar", logvar);
+  double sm = 0, sl = 0;
+  for (auto v : mu) sm += static_cast<double>(v) * static_cast<double>(v);
+  for (auto v : logvar) sl += static_cast<double>(v) * static_cast<double>(v);
+  if (g_mu) ensure_shape_like(*g_mu, mu);
+  if (g_logvar) ensure_shape_like(*g_logvar, logvar);
+  if (form == ZeroLatentLoss::code_squares) {
+    if (g_mu) as_vector(*g_mu) = T(2) * as_vector(mu);
+    if (g_logvar) as_vector(*g_logvar) = T(2) * as_vector(logvar);
+    return static_cast<T>(sm + sl);
+  }
+  const double nm = std::sqrt(sm), nl = std::sqrt(sl);
+  if (g_mu) as_vector(*g_mu) = as_vector(mu) * static_cast<T>(nm > 0 ? 1.0 / nm : 0.0);
+  if (g_logvar) as_vector(*g_logvar) = as_vector(logvar) * static_cast<T>(nl > 0 ? 1.0 / nl : 0.0);
+  return static_cast<T>(nm + nl);
+}
+
+/// L_r target: M - mean_t M for motion (B, P, T).
+template <class T>
+Tensor<T> temporally_centred(const Tensor<T>& motion) {
+  Tensor<T> out = motion;
+  const std::size_t L = motion.shape()[2];
+  auto M = as_matrix(out);  // rows (b, p), columns t
+  for (Eigen::Index r = 0; r < M.rows(); ++r) M.row(r).array() -= M.row(r).sum() / static_cast<T>(L);
+  return out;
+}
+
+/// Velocity loss: MSE between the first `length` velocities of pred and target (B, P, T), x_{-1} = `previous`'s last
+/// frame for both. Gradient w.r.t. pred written to *g_pred.
+template <class T>
+T velocity_loss(const Tensor<T>& pred, const Tensor<T>& target, const Tensor<T>& previous, std::size_t length,
+                nn::out_t<T>* g_pred) {
+  require_same_shape("velocity_loss", "pred", pred, "target", target);
+  if (pred.dimension() != 3) require_shape("velocity_loss", "pred", pred, {0, 0, 0});
+  const std::size_t B = pred.shape()[0], P = pred.shape()[1], L = pred.shape()[2];
+  if (previous.dimension() != 3 || previous.shape()[0] != B || previous.shape()[1] != P || previous.shape()[2] == 0)
+    require_shape("velocity_loss", "previous chunk", previous, {B, P, 1});
+  const std::size_t K = std::min(length, L), Lp = previous.shape()[2];
+  const double n = static_cast<double>(B * P * K);
+  if (g_pred) {
+    ensure_shape_like(*g_pred, pred);
+    g_pred->fill(T(0));
+  }
+  double s = 0;
+  for (std::size_t r = 0; r < B * P; ++r) {
+    const T* p = pred.data() + r * L;
+    const T* t = target.data() + r * L;
+    const T last = previous.data()[r * Lp + Lp - 1];
+    for (std::size_t k = 0; k < K; ++k) {
+      const T vp = p[k] - (k ? p[k - 1] : last);
+      const T vt = t[k] - (k ? t[k - 1] : last);
+      const double d = static_cast<double>(vp - vt);
+      s += d * d;
+      if (g_pred) {
+        const T g = static_cast<T>(2.0 * d / n);
+        g_pred->data()[r * L + k] += g;
+        if (k) g_pred->data()[r * L + k - 1] -= g;
+      }
+    }
+  }
+  return static_cast<T>(s / n);
+}
+
+/// The L_rec mask of a trans window: 1 where confidence >= threshold, else 0. Empty confidence: all ones.
+template <class T>
+Tensor<T> confidence_mask(const Tensor<T>& confidence, const Tensor<T>& like, double threshold) {
+  Tensor<T> m = Tensor<T>::from_shape(shape_of(like));
+  if (confidence.dimension() == 0 || confidence.size() == 0) {
+    m.fill(T(1));
+    return m;
+  }
+  require_same_shape("confidence_mask", "confidence", confidence, "motion", like);
+  for (std::size_t i = 0; i < m.size(); ++i)
+    m.data()[i] = static_cast<double>(confidence.data()[i]) >= threshold ? T(1) : T(0);
+  return m;
+}
+
+}  // namespace freemo::model
