@@ -15,7 +15,7 @@
 // at 0. There is nothing else to tune. Agreement with the keyword rule on three real TED clips is in docs/switch.md
 // (0.72 of the chunks pooled, against 0.52 for all-1 codes). Tried and dropped because they did not follow the
 // keyword codes there: a switch where speech resumes after a pause (correlation -0.13 to 0.00 with the keyword
-// codes) and the fraction of voiced/loud frames per chunk (-0.13 to 0.42, against 0.33 to 0.65 for onset counts).
+// codes) and the fraction of loud frames per chunk (-0.13 to 0.42, against 0.33 to 0.65 for onset counts).
 //
 // A ProsodySwitch holds the onset times of one signal and its duration; it is immutable after construction and
 // safe to use from several threads. T is the sample type (float or double).
