@@ -9,6 +9,7 @@
 #include "cli/cmd_convert.hpp"
 #include "cli/cmd_features.hpp"
 #include "cli/cmd_inspect.hpp"
+#include "cli/cmd_switch.hpp"
 #include "freemo/version.hpp"
 
 int main(int argc, char** argv) {
@@ -21,6 +22,7 @@ int main(int argc, char** argv) {
       freemo::cli::add_convert(app),
       freemo::cli::add_features(app),
       freemo::cli::add_inspect(app),
+      freemo::cli::add_switch(app),
   };
 
   try {

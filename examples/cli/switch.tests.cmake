@@ -4,17 +4,6 @@
 # 101; docs/switch.md). The prosody code 011 is the onset-density rule on the onsets 5, 8, 6 per chunk (median 6).
 #
 # Included by examples/CMakeLists.txt (FREEMO_CLI: the program's target; FREEMO_SOURCE_DIR: the repository root).
-# The tests are added once bin/freemo has the subcommand (main.cpp calls add_switch; an edit of main.cpp
-# re-runs the configuration).
-
-set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS "${FREEMO_SOURCE_DIR}/examples/cli/main.cpp")
-file(READ "${FREEMO_SOURCE_DIR}/examples/cli/main.cpp" _freemo_main_cpp)
-string(FIND "${_freemo_main_cpp}" "add_switch(" _freemo_has_switch)
-if(_freemo_has_switch LESS 0)
-  message(STATUS "freemo switch is not in bin/freemo yet (examples/cli/main.cpp): its CLI tests are not added")
-  return()
-endif()
-
 set(_audio "${FREEMO_SOURCE_DIR}/tests/fixtures/audio")
 set(_tg "${FREEMO_SOURCE_DIR}/tests/fixtures/textgrid")
 
