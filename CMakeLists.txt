@@ -73,8 +73,10 @@ if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_L
   target_compile_options(freemo_project_flags INTERFACE -Wno-restrict)
 endif()
 if(FREEMO_SANITIZE)
+  # -O1 -g1 (after the build type's flags, so it wins): instrumented Eigen code compiles many times slower at -O2/-O3
+  # with full debug info, and -O1 with line tables is what the sanitizers' documentation recommends.
   target_compile_options(freemo_project_flags INTERFACE -fsanitize=address,undefined -fno-sanitize-recover=all
-                         -fno-omit-frame-pointer)
+                         -fno-omit-frame-pointer -O1 -g1)
   target_link_options(freemo_project_flags INTERFACE -fsanitize=address,undefined)
 endif()
 

@@ -21,5 +21,5 @@ run_suite() {
 
 run_suite build -DCMAKE_BUILD_TYPE=Release
 ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
-  run_suite build-sanitize -DCMAKE_BUILD_TYPE=RelWithDebInfo -DFREEMO_SANITIZE=ON -DFREEMO_BUILD_BENCHMARKS=OFF
+  run_suite build-sanitize -DCMAKE_BUILD_TYPE=Release -DFREEMO_SANITIZE=ON -DFREEMO_BUILD_BENCHMARKS=OFF
 echo "== all tests passed in both configurations"
