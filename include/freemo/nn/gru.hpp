@@ -39,6 +39,8 @@ struct GRU {
     Tensor<T> d_ih;       ///< (T*B, 3H) backward: gradient w.r.t. W_ih x + b_ih
     Tensor<T> d_hh;       ///< (T*B, 3H) backward: gradient w.r.t. W_hh h + b_hh
     Tensor<T> dh;         ///< (B, H) backward: running gradient w.r.t. h_t
+    detail::PackedWeight<T> whh_rz;  ///< rows r, z of W_hh packed for the forward steps; all of W_hh for backward's
+    detail::PackedWeight<T> whh_n;   ///< rows n of W_hh packed for the forward steps
   };
 
   static std::string type_name() { return "GRU<" + std::to_string(In) + "," + std::to_string(H) + ">"; }
@@ -80,22 +82,28 @@ struct GRU {
     const auto Whh_rz = Whh.topRows(2 * nH);
     const auto Whh_n = Whh.bottomRows(nH);
     const auto bhn = detail::ConstArrayMap<T>(p + core::bias_hh_offset + 2 * H, nH);
+    detail::PackedWeight<T>* packed_rz = nullptr;
+    detail::PackedWeight<T>* packed_n = nullptr;
+    if (detail::pack_step_weight(batch, steps - (ws.zero_h0 && steps ? 1 : 0))) {
+      ws.whh_rz.pack_rows(Whh_rz.data(), 2 * nH, nH, B);
+      ws.whh_n.pack_rows(Whh_n.data(), nH, nH, B);
+      packed_rz = &ws.whh_rz;
+      packed_n = &ws.whh_n;
+    }
     using Arr = detail::ArrayMap<T>;
     for (std::size_t t = 0; t < steps; ++t) {
       const auto r0 = static_cast<Eigen::Index>(t) * B;
       auto At = A.middleRows(r0, B);
       auto HNt = HN.middleRows(r0, B);
+      for (Eigen::Index b = 0; b < B; ++b) HNt.row(b) = bhn.matrix().transpose();  // the product accumulates onto b_hn
       if (t > 0 || !ws.zero_h0) {
         const auto Hprev = t > 0 ? Y.middleRows(r0 - B, B) : H0.middleRows(0, B);
-        detail::times_transposed(At.leftCols(2 * nH), Hprev, Whh_rz, true);
-        detail::times_transposed(HNt, Hprev, Whh_n, false);
-      } else {
-        HNt.setZero();
+        detail::step_times_transposed(At.leftCols(2 * nH), Hprev, Whh_rz, packed_rz);
+        detail::step_times_transposed(HNt, Hprev, Whh_n, packed_n);
       }
       for (Eigen::Index b = 0; b < B; ++b) {
         Arr a(At.row(b).data(), 3 * nH);
         Arr hn(HNt.row(b).data(), nH);
-        hn += bhn;
         a.head(2 * nH) = a.head(2 * nH).logistic();  // r, z
         a.tail(nH) = (a.tail(nH) + a.head(nH) * hn).tanh();
         Arr h(Y.row(r0 + b).data(), nH);
@@ -149,6 +157,11 @@ struct GRU {
     auto DI = as_matrix(ws.d_ih);
     auto DHH = as_matrix(ws.d_hh);
     const auto Whh = core::weight_hh(p);
+    detail::PackedWeight<T>* packed = nullptr;
+    if (detail::pack_step_weight(batch, steps ? steps - 1 + (grad_initial ? 1 : 0) : 0)) {
+      ws.whh_rz.pack_cols(Whh.data(), 3 * static_cast<Eigen::Index>(H), static_cast<Eigen::Index>(H), B);
+      packed = &ws.whh_rz;
+    }
     for (std::size_t t = steps; t-- > 0;) {
       const auto r0 = static_cast<Eigen::Index>(t) * B;
       for (Eigen::Index b = 0; b < B; ++b) {
@@ -174,7 +187,7 @@ struct GRU {
           dh[j] = dhv * z;  // the direct path h' = ... + z * h
         }
       }
-      if (t > 0 || grad_initial) detail::times(DH, DHH.middleRows(r0, B), Whh, true);
+      if (t > 0 || grad_initial) detail::step_times(DH, DHH.middleRows(r0, B), Whh, packed);
     }
     if (grad_initial) {
       detail::ensure_dims(grad_initial->h, std::array<std::size_t, 2>{batch, H});

@@ -39,6 +39,7 @@ struct LSTM {
     bool zero_h0 = true;  ///< h0 was not given: the first step skips its W_hh product
     Tensor<T> dgates;     ///< (T*B, 4H) backward: gradient w.r.t. the gate pre-activations
     Tensor<T> dh, dc;     ///< (B, H) backward: running gradients w.r.t. h_t and c_t
+    detail::PackedWeight<T> whh;  ///< W_hh packed for the step products (forward: h W_hh^T, backward: dG W_hh)
   };
 
   static std::string type_name() { return "LSTM<" + std::to_string(In) + "," + std::to_string(H) + ">"; }
@@ -86,14 +87,19 @@ struct LSTM {
     auto Y = as_matrix(y);
     auto TC = as_matrix(ws.tanh_cell);
     const auto Whh = core::weight_hh(p);
+    detail::PackedWeight<T>* packed = nullptr;
+    if (detail::pack_step_weight(batch, steps - (ws.zero_h0 && steps ? 1 : 0))) {
+      ws.whh.pack_rows(Whh.data(), 4 * nH, nH, B);
+      packed = &ws.whh;
+    }
     using Arr = detail::ArrayMap<T>;
     for (std::size_t t = 0; t < steps; ++t) {
       const auto r0 = static_cast<Eigen::Index>(t) * B;
       auto At = A.middleRows(r0, B);
       if (t > 0)
-        detail::times_transposed(At, Y.middleRows(r0 - B, B), Whh, true);
+        detail::step_times_transposed(At, Y.middleRows(r0 - B, B), Whh, packed);
       else if (!ws.zero_h0)
-        detail::times_transposed(At, H0, Whh, true);
+        detail::step_times_transposed(At, H0, Whh, packed);
       for (Eigen::Index b = 0; b < B; ++b) {
         Arr a(At.row(b).data(), 4 * nH);
         a.head(2 * nH) = a.head(2 * nH).logistic();  // i, f
@@ -159,6 +165,11 @@ struct LSTM {
     const auto GY = as_matrix(gy);
     auto D = as_matrix(ws.dgates);
     const auto Whh = core::weight_hh(p);
+    detail::PackedWeight<T>* packed = nullptr;
+    if (detail::pack_step_weight(batch, steps ? steps - 1 + (grad_initial ? 1 : 0) : 0)) {
+      ws.whh.pack_cols(Whh.data(), 4 * static_cast<Eigen::Index>(H), static_cast<Eigen::Index>(H), B);
+      packed = &ws.whh;
+    }
     for (std::size_t t = steps; t-- > 0;) {
       const auto r0 = static_cast<Eigen::Index>(t) * B;
       for (Eigen::Index b = 0; b < B; ++b) {
@@ -180,7 +191,10 @@ struct LSTM {
           dc[j] = dcv * f;
         }
       }
-      if (t > 0 || grad_initial) detail::times(DH, D.middleRows(r0, B), Whh, false);
+      if (t > 0 || grad_initial) {
+        DH.setZero();  // dh_{t-1} = dG_t W_hh (the step's product overwrites the gradient just consumed)
+        detail::step_times(DH, D.middleRows(r0, B), Whh, packed);
+      }
     }
     if (grad_initial) {
       detail::ensure_dims(grad_initial->h, std::array<std::size_t, 2>{batch, H});

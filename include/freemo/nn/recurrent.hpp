@@ -5,7 +5,8 @@
 // The scheme (as cuDNN and PyTorch's fused CPU kernels): forward computes the input projection of ALL time steps with
 // one GEMM, (T*B, In) x (In, G*H), biases folded in, then one (B, H) x (H, G*H) product per step; backward collects
 // every step's pre-activation gradient in a (T*B, G*H) matrix, so the weight_ih, weight_hh, bias and input gradients
-// are single GEMMs after the time loop. At batch 1 a step is a matrix-vector product with the row-major weight.
+// are single GEMMs after the time loop. At batch 1 a step is a matrix-vector product with the row-major weight; at
+// larger batches W_hh is packed once per call for the kernel (packed_gemm.hpp) instead of once per step.
 // Reference: torch/nn/modules/rnn.py (RNNBase: parameter names, order, reset_parameters).
 #pragma once
 
@@ -20,6 +21,7 @@
 #include "freemo/core/tensor.hpp"
 #include "freemo/nn/init.hpp"
 #include "freemo/nn/layer.hpp"
+#include "freemo/nn/packed_gemm.hpp"
 
 namespace freemo::nn {
 
@@ -83,6 +85,30 @@ void times(Out&& out, const In& in, const W& w, bool accumulate) {
   }
 }
 
+/// One step product out (B, N) += in (B, K) * W^T with W (N, K) row-major: through `packed` (W packed by
+/// PackedWeight::pack_rows) when it is not null, else Eigen's product (which re-packs W on every call).
+template <class Out, class In, class W, class T>
+void step_times_transposed(Out&& out, const In& in, const W& w, PackedWeight<T>* packed) {
+  if (packed)
+    packed->multiply_add(in.data(), in.outerStride(), in.rows(), out.data(), out.outerStride());
+  else
+    times_transposed(out, in, w, true);
+}
+
+/// One step product out (B, K) += in (B, N) * W with W (N, K) row-major: through `packed` (W packed by
+/// PackedWeight::pack_cols) when it is not null, else Eigen's product.
+template <class Out, class In, class W, class T>
+void step_times(Out&& out, const In& in, const W& w, PackedWeight<T>* packed) {
+  if (packed)
+    packed->multiply_add(in.data(), in.outerStride(), in.rows(), out.data(), out.outerStride());
+  else
+    times(out, in, w, true);
+}
+
+/// Whether a time loop of `products` (B, .) x W products packs W once (PackedWeight) instead of leaving each product
+/// to Eigen: at batch 1 a step is a matrix-vector product (no packing to save), and one product saves nothing.
+inline bool pack_step_weight(std::size_t batch, std::size_t products) { return batch > 1 && products > 1; }
+
 /// The parameter block of one recurrent layer with G gates: offsets, names, initialisation and the checks and dense
 /// products LSTM and GRU have in common. `who` is the layer's type name for error messages.
 template <std::size_t In, std::size_t H, std::size_t G, class T>
@@ -135,16 +161,18 @@ struct RecurrentCore {
   }
 
   /// gates (T*B, G*H) = X W_ih^T + b_ih + b_hh[0 : folded) (the hidden biases that are plain sums in the equations).
+  /// The biases are written first and the product accumulated onto them: `A = X W^T` would make Eigen zero A first.
   static void input_projection(const T* p, const Tensor<T>& x, Tensor<T>& gates, std::size_t folded) {
     auto X = as_matrix(x);
     auto A = as_matrix(gates);
-    A.noalias() = X * weight_ih(p).transpose();
+    if (A.rows() == 0) return;
     const auto bih = vector_at(p + bias_ih_offset, gate_width);
     const auto bhh = vector_at(p + bias_hh_offset, gate_width);
-    for (Eigen::Index r = 0; r < A.rows(); ++r) {
-      A.row(r) += bih.transpose();
-      A.row(r).head(static_cast<Eigen::Index>(folded)) += bhh.head(static_cast<Eigen::Index>(folded)).transpose();
-    }
+    const auto nf = static_cast<Eigen::Index>(folded);
+    A.row(0) = bih.transpose();
+    A.row(0).head(nf) += bhh.head(nf).transpose();
+    for (Eigen::Index r = 1; r < A.rows(); ++r) A.row(r) = A.row(0);
+    A.noalias() += X * weight_ih(p).transpose();
   }
 
   /// After the time loop: parameter gradients (accumulated) and the input gradient (written when gx is not null).
