@@ -84,7 +84,7 @@ struct FreeMo {
   };
 
   static std::string type_name() {
-    return "FreeMo<" + nn::layer_type_name<Enc>() + "," + nn::layer_type_name<Post>() + "," +
+    return std::string("FreeMo<") + nn::scalar_name<T>() + "," + nn::layer_type_name<Enc>() + "," + nn::layer_type_name<Post>() + "," +
            nn::layer_type_name<LatDec>() + "," + nn::layer_type_name<Dec>() + "," + nn::layer_type_name<Gr>() + ">";
   }
 

@@ -3,7 +3,7 @@
 // `--audio_decoding --normalization --noise_size 512`, dec_interaction 'add', T_layer_norm 1). Sizes are template
 // parameters; presets.hpp instantiates them at the paper's sizes (21,790,424 parameters) and at small ones.
 //
-//   LstmMotionEncoder   f_enc: LSTM(P -> H) on the time-major chunk, last output -> Linear(H -> C + S) = e;
+//   LstmMotionEncoder   f_enc (RecurrentMotionEncoder over nn::LSTM): LSTM(P -> H) on the time-major chunk, last output -> Linear(H -> C + S) = e;
 //                       content = e[:, :C], style = LayerNorm(S)(e[:, C:])                 (paper eq. 1, Fig. 2)
 //   ResPosteriorEncoder h_enc: LN(S)(fut_style - his_style) -> ResBlock(S, F) + LN(F) -> mu, logvar = Linear(F -> L)
 //   AddLatentDecoder    h_dec ('add'): zm = LN(Linear(L -> S)(z));
@@ -41,12 +41,15 @@ namespace freemo::model {
 
 // ---- f_enc ----------------------------------------------------------------------------------------------------------
 
-/// f_enc of the paper model (Oct-2021 nets/seq_encoder.py): names rnn.*, fc.*, style_norm.*.
-template <std::size_t P, std::size_t H, std::size_t C, std::size_t S, class T = float>
-struct LstmMotionEncoder {
+/// f_enc of the paper model (Oct-2021 nets/seq_encoder.py) over any one-layer recurrent nn layer `RnnLayer`
+/// (nn::LSTM in the paper, nn::GRU works): names rnn.*, fc.*, style_norm.*.
+template <class RnnLayer, std::size_t C, std::size_t S>
+struct RecurrentMotionEncoder {
+  using T = typename RnnLayer::scalar_type;
   using scalar_type = T;
+  static constexpr std::size_t P = RnnLayer::input_size, H = RnnLayer::hidden_size;
   static constexpr std::size_t pose_dim = P, hidden_dim = H, content_dim = C, style_dim = S, embed_dim = C + S;
-  using Rnn = nn::LSTM<P, H, T>;
+  using Rnn = RnnLayer;
   using Fc = nn::Linear<H, C + S, T>;
   using Norm = nn::LayerNorm<S, T>;
   static constexpr auto off = detail::offsets<Rnn, Fc, Norm>();
@@ -64,7 +67,7 @@ struct LstmMotionEncoder {
   };
 
   static std::string type_name() {
-    return "LstmMotionEncoder<" + std::to_string(P) + "," + std::to_string(H) + "," + std::to_string(C) + "," +
+    return "RecurrentMotionEncoder<" + nn::layer_type_name<RnnLayer>() + "," + std::to_string(C) + "," +
            std::to_string(S) + ">";
   }
   void describe(ParameterTable& t, const Scope& s) const {
@@ -114,6 +117,10 @@ struct LstmMotionEncoder {
     if (gmotion) detail::to_batch_major(ws.g_x, *gmotion);
   }
 };
+
+/// The paper's f_enc: LSTM(P -> H).
+template <std::size_t P, std::size_t H, std::size_t C, std::size_t S, class T = float>
+using LstmMotionEncoder = RecurrentMotionEncoder<nn::LSTM<P, H, T>, C, S>;
 
 // ---- h_enc ----------------------------------------------------------------------------------------------------------
 
