@@ -11,7 +11,8 @@ set(FREEMO_GOLDEN_DIR "${CMAKE_CURRENT_SOURCE_DIR}/golden")
 function(freemo_test name)
   add_executable(${name} ${ARGN})
   target_link_libraries(${name} PRIVATE freemo_test_main)
-  target_compile_definitions(${name} PRIVATE FREEMO_GOLDEN_DIR="${FREEMO_GOLDEN_DIR}")
+  target_compile_definitions(${name} PRIVATE FREEMO_GOLDEN_DIR="${FREEMO_GOLDEN_DIR}"
+                                             FREEMO_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   add_test(NAME ${name} COMMAND ${name})
 endfunction()
 

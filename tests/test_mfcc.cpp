@@ -7,6 +7,8 @@
 //  - hand-computable facts: frame counts, the DCT of a constant, silent frames, option validation, short input.
 #include <doctest/doctest.h>
 
+#include "test_support.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <cstdlib>
@@ -29,20 +31,9 @@ namespace fs = std::filesystem;
 
 namespace {
 
-const fs::path repo_root = fs::path(__FILE__).parent_path().parent_path();
+const fs::path repo_root = freemo::test::source_dir();
 const fs::path fixtures = repo_root / "tests" / "fixtures" / "audio";
 const fs::path golden_mfcc = fs::path(FREEMO_GOLDEN_DIR) / "mfcc";
-
-/// FREEMO_DATA, else FREEMO_DEFAULT_DATA_DIR, else ../shared/data next to the repository; empty when absent.
-fs::path data_dir() {
-  if (const char* env = std::getenv("FREEMO_DATA"); env && *env) return fs::exists(env) ? fs::path(env) : fs::path();
-#ifdef FREEMO_DEFAULT_DATA_DIR
-  const fs::path def = FREEMO_DEFAULT_DATA_DIR;
-#else
-  const fs::path def = repo_root.parent_path() / "shared" / "data";
-#endif
-  return fs::exists(def) ? def : fs::path();
-}
 
 MfccOptions preset(const std::string& name) {
   if (name == "psf_paper") return MfccOptions::psf_paper();
@@ -223,8 +214,8 @@ TEST_CASE("a const extractor gives identical results from several threads") {
 }
 
 TEST_CASE("real recordings match python_speech_features 0.6.1 within 1e-4 (FREEMO_DATA)") {
-  const fs::path data = data_dir();
-  if (data.empty()) {
+  const fs::path data = freemo::test::data_dir();
+  if (!fs::exists(data / "golden" / "mfcc")) {
     MESSAGE("skipped: the real-data folder is absent (set FREEMO_DATA or place ../shared/data next to the repository)");
     return;
   }

@@ -3,6 +3,8 @@
 // onto the 54-point layout; the official TED initial poses load as 64 windows x 25 frames x 54 points.
 #include <doctest/doctest.h>
 
+#include "test_support.hpp"
+
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
@@ -12,23 +14,12 @@
 #include "freemo/motion/resample.hpp"
 #include "freemo/motion/retarget.hpp"
 
-#ifndef FREEMO_DEFAULT_DATA_DIR
-#define FREEMO_DEFAULT_DATA_DIR (std::filesystem::path(__FILE__).parent_path().parent_path() / ".." / "shared" / "data")
-#endif
-
 using namespace freemo;
 using namespace freemo::motion;
 namespace fs = std::filesystem;
 
-namespace {
-fs::path data_dir() {
-  if (const char* e = std::getenv("FREEMO_DATA"); e && *e) return e;
-  return fs::path(FREEMO_DEFAULT_DATA_DIR);
-}
-}  // namespace
-
 TEST_CASE("ZEGGS BVH: constant bone lengths, hips at 80-95 cm, 54-point mapping") {
-  const fs::path file = data_dir() / "zeggs" / "067_Speech_2_part1.bvh";
+  const fs::path file = freemo::test::data_dir() / "zeggs" / "067_Speech_2_part1.bvh";
   if (!fs::exists(file)) {
     MESSAGE("skipped: " << file << " not found (set FREEMO_DATA to the real data folder)");
     return;
@@ -76,7 +67,7 @@ TEST_CASE("ZEGGS BVH: constant bone lengths, hips at 80-95 cm, 54-point mapping"
 }
 
 TEST_CASE("TED initial poses: 64 windows x 25 frames x 54 points, neck at the origin") {
-  const fs::path dir = data_dir() / "ted" / "poses";
+  const fs::path dir = freemo::test::data_dir() / "ted" / "poses";
   if (!fs::exists(dir / "bill_initial.npy")) {
     MESSAGE("skipped: " << dir << " not found (set FREEMO_DATA to the real data folder)");
     return;

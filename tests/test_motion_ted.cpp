@@ -9,6 +9,8 @@
 //     $FREEMO_PYTHON, when numpy is available there; otherwise that comparison is skipped with a message).
 #include <doctest/doctest.h>
 
+#include "test_support.hpp"
+
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
@@ -21,22 +23,12 @@
 #include "freemo/motion/auto_label.hpp"
 #include "freemo/motion/normalize.hpp"
 
-#ifndef FREEMO_DEFAULT_DATA_DIR
-#define FREEMO_DEFAULT_DATA_DIR ""
-#endif
-
 using namespace freemo;
 using namespace freemo::motion;
 namespace fs = std::filesystem;
 
 namespace {
-const fs::path repo_root = fs::path(__FILE__).parent_path().parent_path();
-
-fs::path data_dir() {
-  if (const char* e = std::getenv("FREEMO_DATA"); e && *e) return e;
-  if (std::string(FREEMO_DEFAULT_DATA_DIR).size()) return FREEMO_DEFAULT_DATA_DIR;
-  return repo_root / ".." / "shared" / "data";
-}
+const fs::path repo_root = freemo::test::source_dir();
 
 struct Speaker {
   const char* file;
@@ -45,7 +37,7 @@ struct Speaker {
 const Speaker speakers[4] = {{"bill", "Bill_Gates"}, {"dan", "Dan_Ariely"}, {"daniel", "daniel_susskind"},
                              {"keller", "Keller_Rinaudo"}};
 
-fs::path pose_file(const Speaker& s) { return data_dir() / "ted" / "poses" / (std::string(s.file) + "_initial.npy"); }
+fs::path pose_file(const Speaker& s) { return freemo::test::data_dir() / "ted" / "poses" / (std::string(s.file) + "_initial.npy"); }
 
 bool have_data() {
   for (const auto& s : speakers)
@@ -54,7 +46,7 @@ bool have_data() {
 }
 #define REQUIRE_TED_DATA()                                                                                      \
   if (!have_data()) {                                                                                           \
-    MESSAGE("skipped: the TED pose windows are not in " << (data_dir() / "ted" / "poses").string()              \
+    MESSAGE("skipped: the TED pose windows are not in " << (freemo::test::data_dir() / "ted" / "poses").string()              \
                                                         << " (set FREEMO_DATA to the shared data folder)");     \
     return;                                                                                                     \
   }

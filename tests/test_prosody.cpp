@@ -5,6 +5,8 @@
 // fixtures when present, and the TED clips with their word alignments when the shared data is present.
 #include <doctest/doctest.h>
 
+#include "test_support.hpp"
+
 #include <sndfile.h>
 
 #include <algorithm>
@@ -19,10 +21,6 @@
 #include "freemo/audio/prosody.hpp"
 #include "freemo/text/textgrid.hpp"
 
-#ifndef FREEMO_DEFAULT_DATA_DIR
-#define FREEMO_DEFAULT_DATA_DIR ""
-#endif
-
 using namespace freemo;
 using namespace freemo::audio;
 namespace fs = std::filesystem;
@@ -30,13 +28,7 @@ namespace fs = std::filesystem;
 namespace {
 
 constexpr double pi = 3.14159265358979323846;
-const fs::path repo_root = fs::path(__FILE__).parent_path().parent_path();
-
-fs::path data_dir() {
-  if (const char* env = std::getenv("FREEMO_DATA"); env && *env) return env;
-  if (std::string(FREEMO_DEFAULT_DATA_DIR).size()) return FREEMO_DEFAULT_DATA_DIR;
-  return repo_root.parent_path() / "shared" / "data";
-}
+const fs::path repo_root = freemo::test::source_dir();
 
 /// Mono samples in [-1, 1] of a 16 kHz WAV (libsndfile's float read; the first channel if there are several).
 std::vector<float> read_wav(const fs::path& p) {
@@ -271,7 +263,7 @@ TEST_CASE("prosody: real read speech (LibriVox clips of pocketsphinx-testdata, t
 }
 
 TEST_CASE("prosody: TED speech with its word alignment (real data)") {
-  const fs::path dir = data_dir() / "ted" / "audio";
+  const fs::path dir = freemo::test::data_dir() / "ted" / "audio";
   if (!fs::exists(dir)) {
     MESSAGE("skipped: real data not found at " << dir.string() << " (set FREEMO_DATA to the shared data folder)");
     return;

@@ -5,6 +5,8 @@
 // with the keyword rule on the TED clips (the numbers of docs/switch.md), against trivial baselines; threads.
 #include <doctest/doctest.h>
 
+#include "test_support.hpp"
+
 #include <cfenv>
 #include <cmath>
 #include <cstdlib>
@@ -15,10 +17,6 @@
 
 #include "freemo/audio/audio_file.hpp"
 #include "freemo/model/switch.hpp"
-
-#ifndef FREEMO_DEFAULT_DATA_DIR
-#define FREEMO_DEFAULT_DATA_DIR ""
-#endif
 
 using namespace freemo;
 using namespace freemo::model;
@@ -33,15 +31,9 @@ static_assert(check_switch_detector<BernoulliSwitch>());
 
 namespace {
 
-const fs::path repo_root = fs::path(__FILE__).parent_path().parent_path();
+const fs::path repo_root = freemo::test::source_dir();
 const fs::path tg_fixtures = repo_root / "tests" / "fixtures" / "textgrid";
 const fs::path audio_fixtures = repo_root / "tests" / "fixtures" / "audio";
-
-fs::path data_dir() {
-  if (const char* env = std::getenv("FREEMO_DATA"); env && *env) return env;
-  if (std::string(FREEMO_DEFAULT_DATA_DIR).size()) return FREEMO_DEFAULT_DATA_DIR;
-  return repo_root.parent_path() / "shared" / "data";
-}
 
 struct TedClip {
   const char* name;
@@ -149,7 +141,7 @@ TEST_CASE("KeywordSwitch: the official rule on a hand-written TextGrid") {
 }
 
 TEST_CASE("KeywordSwitch: the three TED clips (real data) give the official codes exactly") {
-  const fs::path dir = data_dir() / "ted" / "audio";
+  const fs::path dir = freemo::test::data_dir() / "ted" / "audio";
   if (!fs::exists(dir)) {
     MESSAGE("skipped: real data not found at " << dir.string() << " (set FREEMO_DATA to the shared data folder)");
     return;
@@ -254,7 +246,7 @@ TEST_CASE("ProsodySwitch: the speech fixture") {
 }
 
 TEST_CASE("ProsodySwitch against KeywordSwitch on the TED clips (real data; docs/switch.md)") {
-  const fs::path dir = data_dir() / "ted" / "audio";
+  const fs::path dir = freemo::test::data_dir() / "ted" / "audio";
   if (!fs::exists(dir)) {
     MESSAGE("skipped: real data not found at " << dir.string() << " (set FREEMO_DATA to the shared data folder)");
     return;

@@ -4,6 +4,8 @@
 // (freemo-official-code.md §5, src/nets/utils.py `parse_audio`), with that rule written out in this test.
 #include <doctest/doctest.h>
 
+#include "test_support.hpp"
+
 #include <cfenv>
 #include <cmath>
 #include <cstdlib>
@@ -15,24 +17,14 @@
 
 #include "freemo/text/textgrid.hpp"
 
-#ifndef FREEMO_DEFAULT_DATA_DIR
-#define FREEMO_DEFAULT_DATA_DIR ""
-#endif
-
 using namespace freemo;
 using namespace freemo::text;
 namespace fs = std::filesystem;
 
 namespace {
 
-const fs::path repo_root = fs::path(__FILE__).parent_path().parent_path();
+const fs::path repo_root = freemo::test::source_dir();
 const fs::path fixtures = repo_root / "tests" / "fixtures" / "textgrid";
-
-fs::path data_dir() {
-  if (const char* env = std::getenv("FREEMO_DATA"); env && *env) return env;
-  if (std::string(FREEMO_DEFAULT_DATA_DIR).size()) return FREEMO_DEFAULT_DATA_DIR;
-  return repo_root.parent_path() / "shared" / "data";
-}
 
 /// The contents every well-formed fixture holds (long.TextGrid written in each encoding and form).
 void check_fixture_contents(const TextGrid& g) {
@@ -183,7 +175,7 @@ double wav_duration(const fs::path& p) {
 }  // namespace
 
 TEST_CASE("TextGrid: the three TED clips (real data) reproduce the official switch codes") {
-  const fs::path dir = data_dir() / "ted" / "audio";
+  const fs::path dir = freemo::test::data_dir() / "ted" / "audio";
   if (!fs::exists(dir)) {
     MESSAGE("skipped: real data not found at " << dir.string() << " (set FREEMO_DATA to the shared data folder)");
     return;
