@@ -65,6 +65,9 @@ if(FREEMO_NATIVE)
   # in GCC 13); the warning is in the compiler's header, not in code of ours.
   if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
     target_compile_options(freemo_project_flags INTERFACE -Wno-maybe-uninitialized)
+    if(FREEMO_SANITIZE)  # at -O1 the same header bug is reported as -Wuninitialized
+      target_compile_options(freemo_project_flags INTERFACE -Wno-uninitialized)
+    endif()
   endif()
 endif()
 # GCC 12 at -O3 reports a false -Wrestrict inside libstdc++'s `const char* + std::string&&` (GCC bug 105651, fixed in
