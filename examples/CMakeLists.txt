@@ -42,3 +42,6 @@ if(FREEMO_BUILD_TESTS)
     include("${_f}")
   endforeach()
 endif()
+
+# A second FreeMo configuration made by type aliases (docs/model.md).
+include(${CMAKE_CURRENT_SOURCE_DIR}/gru_freemo.cmake)

@@ -5,11 +5,6 @@
 // The rest are the paper policies at small sizes. It runs the training objective forward and backward in both modes
 // on random data, and one inference step, and prints the shapes and losses.
 //   build/bin/gru_freemo
-// GCC 12 reports a false -Wuninitialized inside its own AVX-512 header (_mm512_undefined_*, GCC bug 105593, fixed
-// in GCC 13) in the out-of-line Eigen ptranspose this file instantiates at -O1 (the sanitizer build).
-#if defined(__GNUC__) && !defined(__clang__) && __GNUC__ < 13
-#pragma GCC diagnostic ignored "-Wuninitialized"
-#endif
 #include <cmath>
 #include <cstdio>
 #include <string>

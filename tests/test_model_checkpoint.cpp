@@ -1,10 +1,5 @@
 // A FreeMo model through a freemo::io checkpoint: save, load into a differently seeded model (bit-identical
 // parameters and objective), and the refusals (other model type, altered shape, missing tensor).
-// GCC 12 reports a false -Wuninitialized inside its own AVX-512 header (_mm512_undefined_*, GCC bug 105593, fixed
-// in GCC 13) in the out-of-line Eigen ptranspose this file instantiates at -O1 (the sanitizer build).
-#if defined(__GNUC__) && !defined(__clang__) && __GNUC__ < 13
-#pragma GCC diagnostic ignored "-Wuninitialized"
-#endif
 #include <doctest/doctest.h>
 
 #include <filesystem>

@@ -2,11 +2,6 @@
 // contiguous names, the paper's parameter count), the gradient of the WHOLE training objective in both modes against
 // central differences in double on a tiny configuration (every parameter tensor sampled, training mode so Dropout
 // masks are exercised), the loss terms against hand computations, const use from several threads, and shape errors.
-// GCC 12 reports a false -Wuninitialized inside its own AVX-512 header (_mm512_undefined_*, GCC bug 105593, fixed
-// in GCC 13) in the out-of-line Eigen ptranspose this file instantiates at -O1 (the sanitizer build).
-#if defined(__GNUC__) && !defined(__clang__) && __GNUC__ < 13
-#pragma GCC diagnostic ignored "-Wuninitialized"
-#endif
 #include <doctest/doctest.h>
 
 #include <cmath>

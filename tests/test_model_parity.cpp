@@ -3,11 +3,6 @@
 // outputs of both modes (prediction, rhythm, mu, logvar, z, reconstructions, embeddings), every loss term and the
 // parameter gradients of the total loss of each mode. Eval mode (Dropout identity), step 1000, paper-era options.
 // Tolerance: the rule of tests/golden_util.hpp, |a - g| <= rtol (|g| + max |g|), rtol 1e-4 in float, 1e-9 in double.
-// GCC 12 reports a false -Wuninitialized inside its own AVX-512 header (_mm512_undefined_*, GCC bug 105593, fixed
-// in GCC 13) in the out-of-line Eigen ptranspose this file instantiates at -O1 (the sanitizer build).
-#if defined(__GNUC__) && !defined(__clang__) && __GNUC__ < 13
-#pragma GCC diagnostic ignored "-Wuninitialized"
-#endif
 #include <doctest/doctest.h>
 
 #include <string>

@@ -5,11 +5,6 @@
 // FREEMO_FULL_PARITY=1 in the environment, and when /usr/bin/python3 has torch; otherwise it says why and passes.
 // Tolerance (golden_util rule |a - g| <= rtol (|g| + max |g|)): outputs and losses rtol 1e-4; parameter gradients
 // rtol 1e-3 (float sums over up to 4096-term products and 25 recurrent steps); the worst measured deviation is printed.
-// GCC 12 reports a false -Wuninitialized inside its own AVX-512 header (_mm512_undefined_*, GCC bug 105593, fixed
-// in GCC 13) in the out-of-line Eigen ptranspose this file instantiates at -O1 (the sanitizer build).
-#if defined(__GNUC__) && !defined(__clang__) && __GNUC__ < 13
-#pragma GCC diagnostic ignored "-Wuninitialized"
-#endif
 #include <doctest/doctest.h>
 
 #include <cstdlib>
