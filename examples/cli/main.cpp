@@ -1,15 +1,13 @@
-// bin/freemo: the kit's command-line program. Each subcommand lives in its own cmd_<name>.hpp; errors print one line
-// and exit 1.
+// bin/freemo: the kit's command-line program. Each subcommand lives in its own cli/cmd_<name>.hpp, which defines
+// `freemo::cli::add_<name>(CLI::App&)`; the build finds them all (examples/CMakeLists.txt writes
+// cli_commands.gen.hpp), so a new subcommand is one new header. Errors print one line and exit 1.
 #include <CLI/CLI.hpp>
 #include <exception>
 #include <iostream>
 #include <string>
 #include <vector>
 
-#include "cli/cmd_convert.hpp"
-#include "cli/cmd_features.hpp"
-#include "cli/cmd_inspect.hpp"
-#include "cli/cmd_switch.hpp"
+#include "cli_commands.gen.hpp"
 #include "freemo/version.hpp"
 
 int main(int argc, char** argv) {
@@ -18,12 +16,7 @@ int main(int argc, char** argv) {
   app.require_subcommand(0, 1);
   app.footer("Run `freemo <subcommand> --help` for the options of a subcommand.");
 
-  const std::vector<freemo::cli::Command> commands = {
-      freemo::cli::add_convert(app),
-      freemo::cli::add_features(app),
-      freemo::cli::add_inspect(app),
-      freemo::cli::add_switch(app),
-  };
+  const std::vector<freemo::cli::Command> commands = freemo::cli::add_all_commands(app);
 
   try {
     app.parse(argc, argv);
