@@ -14,6 +14,7 @@ packages=(
   libbenchmark-dev                               # micro-benchmarks
   python3 python3-numpy python3-torch python3-torchaudio  # benchmark peers, golden regeneration
   espeak-ng sox pocketsphinx-testdata            # license-clean speech fixtures and their checks
+  libcairo2-dev ffmpeg chromium                  # freemo render: drawing, video encoding, checking the web page
 )
 
 missing=()
