@@ -1,0 +1,20 @@
+# FindCairo: the Cairo 2D graphics library (Cairo::cairo), found through pkg-config (Debian's libcairo2-dev ships no
+# CMake package). Only the renderer (freemo/render/cairo_frame.hpp, video.hpp) needs it.
+if(TARGET Cairo::cairo)
+  set(Cairo_FOUND TRUE)
+  return()
+endif()
+find_package(PkgConfig QUIET)
+if(PkgConfig_FOUND)
+  pkg_check_modules(PC_CAIRO QUIET cairo)
+endif()
+find_path(Cairo_INCLUDE_DIR cairo.h HINTS ${PC_CAIRO_INCLUDE_DIRS} PATH_SUFFIXES cairo)
+find_library(Cairo_LIBRARY NAMES cairo HINTS ${PC_CAIRO_LIBRARY_DIRS})
+include(FindPackageHandleStandardArgs)
+find_package_handle_standard_args(Cairo REQUIRED_VARS Cairo_INCLUDE_DIR Cairo_LIBRARY VERSION_VAR PC_CAIRO_VERSION)
+if(Cairo_FOUND AND NOT TARGET Cairo::cairo)
+  add_library(Cairo::cairo UNKNOWN IMPORTED)
+  set_target_properties(Cairo::cairo PROPERTIES IMPORTED_LOCATION "${Cairo_LIBRARY}"
+                        INTERFACE_INCLUDE_DIRECTORIES "${Cairo_INCLUDE_DIR}")
+endif()
+mark_as_advanced(Cairo_INCLUDE_DIR Cairo_LIBRARY)

@@ -1,0 +1,133 @@
+// `freemo render MOTION -o OUT.mp4|OUT.gif|OUT.html [--audio IN.wav] [--compare OTHER] [--samples 0,1,2] [--fps 25]`:
+// draws skeleton motion as a video with the speech muxed in (ffmpeg), an animated GIF, or one self-contained web
+// page that plays offline (docs/rendering.md).
+//
+// Video output needs Cairo: the program is built with FREEMO_RENDER_WITH_CAIRO and linked to Cairo::cairo (see
+// examples/cli/render.tests.cmake); without it, .html still works and .mp4/.gif give a one-line error.
+#pragma once
+
+#include <algorithm>
+#include <filesystem>
+#include <iostream>
+#include <memory>
+#include <string>
+
+#include "cli/command.hpp"
+#include "freemo/core/error.hpp"
+#include "freemo/motion/motion_file.hpp"
+#include "freemo/render/html_page.hpp"
+#include "freemo/render/panels.hpp"
+#include "freemo/render/progress.hpp"
+#include "freemo/render/scene.hpp"
+#ifdef FREEMO_RENDER_WITH_CAIRO
+#include "freemo/render/video.hpp"
+#endif
+
+namespace freemo::cli {
+
+struct RenderSettings {
+  std::string input, output, audio, compare, samples, skeleton = "freemo54", size = "480x540";
+  double fps = 25.0;
+  bool progress = false;
+};
+
+namespace render_detail {
+inline void parse_size(const std::string& s, render::LayoutOptions& lo) {
+  const auto x = s.find('x');
+  try {
+    if (x == std::string::npos) throw std::invalid_argument("no x");
+    std::size_t used = 0;
+    lo.panel_width = std::stoi(s.substr(0, x), &used);
+    if (used != x) throw std::invalid_argument("w");
+    lo.panel_height = std::stoi(s.substr(x + 1), &used);
+    if (used != s.size() - x - 1) throw std::invalid_argument("h");
+  } catch (const std::logic_error&) {
+    throw value_error("--size '" + s + "': expected WIDTHxHEIGHT in pixels, e.g. 480x540");
+  }
+}
+}  // namespace render_detail
+
+inline Command add_render(CLI::App& app) {
+  auto s = std::make_shared<RenderSettings>();
+  CLI::App* cmd = app.add_subcommand("render", "Draw motion as a video with sound (.mp4), a GIF, or an offline web page (.html)");
+  cmd->add_option("motion", s->input, "Motion file: .npy (samples, frames, 108) or (frames, 108), official .json, ...")
+      ->required();
+  cmd->add_option("-o,--output", s->output, "Output: OUT.mp4, OUT.gif or OUT.html")->required();
+  cmd->add_option("--audio", s->audio, "Speech to play along (muxed into .mp4, embedded in .html)");
+  cmd->add_option("--compare", s->compare, "A second motion file drawn beside each sample (e.g. the ground truth)");
+  cmd->add_option("--samples", s->samples,
+                  "Samples to draw, e.g. 0,1,2 or 0-3 (default: .html all, video the first up to 4)");
+  cmd->add_option("--fps", s->fps, "Frame rate of motion files that store none (default 25, FreeMo's)");
+  cmd->add_option("--skeleton", s->skeleton, "Layout of .npy/.json input: freemo54 (default) or body25_hands");
+  cmd->add_option("--size", s->size, "Size of one panel in pixels, WIDTHxHEIGHT, even numbers (default 480x540)");
+  cmd->add_flag("--progress", s->progress, "Show the progress bar even when standard error is not a terminal");
+  return {cmd, [s] {
+            namespace fs = std::filesystem;
+            const fs::path out = s->output;
+            const std::string ext = motion::detail::lower_extension(out);
+            if (ext != ".mp4" && ext != ".gif" && ext != ".html")
+              throw value_error("'" + s->output + "': unknown output format '" + ext + "' (use .mp4, .gif or .html)");
+            const bool video = ext != ".html";
+#ifndef FREEMO_RENDER_WITH_CAIRO
+            if (video)
+              throw value_error("this freemo was built without Cairo: it can write .html but not " + ext +
+                                " (build bin/freemo with Cairo, see docs/rendering.md)");
+#else
+            if (video && render::find_program("ffmpeg").empty())
+              throw io_error("ffmpeg was not found on PATH: " + ext + " output needs it (Debian package ffmpeg)");
+#endif
+            if (!(s->fps > 0) || s->fps > 1000) throw value_error("--fps must be in (0, 1000], not " + std::to_string(s->fps));
+            render::LayoutOptions lo;
+            render_detail::parse_size(s->size, lo);
+            lo.validate();
+            if (!s->audio.empty() && !fs::is_regular_file(s->audio))
+              throw io_error("cannot read audio '" + s->audio + "': no such file");
+
+            motion::LoadOptions load;
+            load.skeleton = s->skeleton;
+            load.fps = s->fps;
+            const auto motions = motion::load_motions<float>(s->input, load);
+            motion::MotionSet<float> compare;
+            if (!s->compare.empty()) compare = motion::load_motions<float>(s->compare, load);
+            std::vector<std::size_t> picked;
+            if (s->samples.empty() && video)
+              picked = render::parse_sample_list(std::string(), std::min<std::size_t>(motions.size(), 4));
+            else
+              picked = render::parse_sample_list(s->samples, motions.size());
+            const std::string compare_name = s->compare.empty() ? "" : fs::path(s->compare).stem().string();
+            render::Selection sel = render::select_panels(motions, picked, compare, "sample", compare_name);
+            const render::Layout layout(std::move(sel.panels), lo);
+
+            std::string what;
+            if (!video) {
+              render::PageOptions po;
+              po.title = fs::path(s->input).filename().string();
+              po.audio = s->audio;
+              po.views = sel.views;
+              const std::size_t bytes = render::write_html_page(layout, out, po);
+              what = "(web page, " + std::to_string((bytes + 1023) / 1024) + " KiB): " +
+                     std::to_string(sel.views.size()) + " view" + (sel.views.size() == 1 ? "" : "s");
+            } else {
+#ifdef FREEMO_RENDER_WITH_CAIRO
+              render::VideoOptions vo;
+              vo.format = ext == ".gif" ? render::VideoFormat::gif : render::VideoFormat::mp4;
+              vo.audio = s->audio;
+              if (vo.format == render::VideoFormat::gif && !s->audio.empty())
+                std::cerr << "freemo: note: a GIF holds no sound; --audio is not used\n";
+              render::ProgressBar bar("rendering", s->progress ? 1 : -1);
+              const auto r = render::render_video(layout, out, vo, [&](std::size_t d, std::size_t t) { bar.update(d, t); });
+              bar.finish();
+              what = std::string("(") + (ext == ".gif" ? "GIF" : "MP4") + ", " + std::to_string(r.width) + "x" +
+                     std::to_string(r.height) + (r.with_audio ? ", with sound" : ", no sound") + ")";
+#endif
+            }
+            char dur[32];
+            std::snprintf(dur, sizeof dur, "%.2f", static_cast<double>(layout.frames()) / layout.fps());
+            std::cout << "wrote " << s->output << " " << what << ": " << layout.panels().size() << " panel"
+                      << (layout.panels().size() == 1 ? "" : "s") << ", " << layout.frames() << " frames at "
+                      << layout.fps() << " fps (" << dur << " s)\n";
+            return 0;
+          }};
+}
+
+}  // namespace freemo::cli

@@ -1,0 +1,65 @@
+# `freemo render`: links Cairo into bin/freemo (video output) and into the render test programs, then tests the
+# subcommand on the project's own synthetic fixtures (tests/fixtures/render, tests/fixtures/audio) and its one-line
+# errors. ffmpeg/ffprobe/chromium are found by the tests themselves: missing ones fail the tests, never skip them.
+find_package(Cairo REQUIRED)
+target_link_libraries(${FREEMO_CLI} PRIVATE Cairo::cairo)
+target_compile_definitions(${FREEMO_CLI} PRIVATE FREEMO_RENDER_WITH_CAIRO=1)
+# The test programs tests/test_render*.cpp are made later (tests/ comes after examples/): link them at the end of the
+# top-level directory.
+function(_freemo_link_render_tests)
+  foreach(_t test_render test_render_video test_render_page)
+    if(TARGET ${_t})
+      # (Cairo::cairo is scoped to this folder; the cached paths it was made from are seen everywhere.)
+      target_link_libraries(${_t} PRIVATE ${Cairo_LIBRARY})
+      target_include_directories(${_t} PRIVATE ${Cairo_INCLUDE_DIR})
+      target_compile_definitions(${_t} PRIVATE FREEMO_RENDER_WITH_CAIRO=1 FREEMO_FFMPEG_TEST_TIMEOUT=120)
+    endif()
+  endforeach()
+endfunction()
+cmake_language(DEFER DIRECTORY ${FREEMO_SOURCE_DIR} CALL _freemo_link_render_tests)
+
+set(_fx ${FREEMO_SOURCE_DIR}/tests/fixtures/render)
+set(_speech ${FREEMO_SOURCE_DIR}/tests/fixtures/audio/speech_a.wav)
+set(_out ${CMAKE_CURRENT_BINARY_DIR}/render-test)
+file(MAKE_DIRECTORY ${_out})
+
+add_test(NAME cli.render.mp4 COMMAND ${FREEMO_CLI} render ${_fx}/wave.npy --audio ${_speech} -o ${_out}/wave.mp4)
+set_tests_properties(cli.render.mp4 PROPERTIES PASS_REGULAR_EXPRESSION
+                     "^wrote [^\n]*wave.mp4 \\(MP4, 960x540, with sound\\): 2 panels, 69 frames at 25 fps \\(2.76 s\\)\n$")
+add_test(NAME cli.render.compare_gif
+         COMMAND ${FREEMO_CLI} render ${_fx}/wave.npy --compare ${_fx}/truth.npy --samples 1 --size 240x270
+                 -o ${_out}/compare.gif)
+set_tests_properties(cli.render.compare_gif PROPERTIES PASS_REGULAR_EXPRESSION
+                     "\\(GIF, 480x270, no sound\\): 2 panels, 69 frames at 25 fps")
+add_test(NAME cli.render.html
+         COMMAND ${FREEMO_CLI} render ${_fx}/wave.npy --compare ${_fx}/truth.npy --audio ${_speech} -o ${_out}/wave.html)
+set_tests_properties(cli.render.html PROPERTIES PASS_REGULAR_EXPRESSION
+                     "\\(web page, [0-9]+ KiB\\): 3 views: 4 panels, 69 frames at 25 fps \\(2.76 s\\)")
+add_test(NAME cli.render.fps COMMAND ${FREEMO_CLI} render ${_fx}/truth.npy --fps 50 -o ${_out}/fps.html)
+set_tests_properties(cli.render.fps PROPERTIES PASS_REGULAR_EXPRESSION "1 panel, 69 frames at 50 fps \\(1.38 s\\)")
+
+# One-line errors (each checked for failing and for its message).
+function(_freemo_render_error name regex)
+  add_test(NAME cli.render.${name} COMMAND ${FREEMO_CLI} render ${ARGN})
+  set_tests_properties(cli.render.${name} PROPERTIES WILL_FAIL TRUE)
+  add_test(NAME cli.render.${name}.message COMMAND ${FREEMO_CLI} render ${ARGN})
+  set_tests_properties(cli.render.${name}.message PROPERTIES PASS_REGULAR_EXPRESSION "^freemo: ${regex}[^\n]*\n$")
+endfunction()
+_freemo_render_error(unknown_extension "'[^\n]*x.avi': unknown output format '.avi' \\(use .mp4, .gif or .html\\)"
+                     ${_fx}/wave.npy -o ${_out}/x.avi)
+_freemo_render_error(bad_sample "--samples '0,7': sample 7 does not exist \\(the file has 2 samples, 0 to 1\\)"
+                     ${_fx}/wave.npy --samples 0,7 -o ${_out}/x.mp4)
+_freemo_render_error(bad_sample_text "--samples 'one': 'one' is not a sample index"
+                     ${_fx}/wave.npy --samples one -o ${_out}/x.html)
+_freemo_render_error(compare_shape "--compare motion is 10 frames x 54 points x 2D, the motion is 69 frames"
+                     ${_fx}/wave.npy --compare ${_fx}/short.npy -o ${_out}/x.mp4)
+_freemo_render_error(missing_audio "cannot read audio '[^\n]*nope.wav': no such file"
+                     ${_fx}/wave.npy --audio ${_out}/nope.wav -o ${_out}/x.mp4)
+_freemo_render_error(bad_size "--size '480x': expected WIDTHxHEIGHT" ${_fx}/wave.npy --size 480x -o ${_out}/x.mp4)
+# Without ffmpeg on PATH (an empty PATH folder): a clear error, not a crash.
+set(_nopath ${_out}/empty-path)
+file(MAKE_DIRECTORY ${_nopath})
+add_test(NAME cli.render.missing_ffmpeg COMMAND ${CMAKE_COMMAND} -E env PATH=${_nopath}
+                                              $<TARGET_FILE:${FREEMO_CLI}> render ${_fx}/wave.npy -o ${_out}/x.mp4)
+set_tests_properties(cli.render.missing_ffmpeg PROPERTIES PASS_REGULAR_EXPRESSION
+                     "^freemo: ffmpeg was not found on PATH: .mp4 output needs it \\(Debian package ffmpeg\\)\n$")
