@@ -173,7 +173,52 @@ def main():
     gt = np.cumsum(rng.normal(size=(40, 4)), axis=0)
     save("baselines", gt=gt, last_step=last_step_velocity(gt), mean_velocity=mean_velocity(gt),
          mean_abs_velocity=mean_velocity(gt, absolute=True), last_step_seed5=last_step_velocity(gt, 5))
+    cli_fixtures(rng)
     print("wrote", os.path.normpath(OUT))
+
+
+ARM_HAND = list(range(1, 8)) + list(range(12, 54))  # freemo54 neck, shoulders/elbows/wrists, both hands
+
+
+def arm_hand(x):
+    idx = np.array([[2 * p, 2 * p + 1] for p in ARM_HAND]).reshape(-1)
+    return x[..., idx]
+
+
+def synthetic_motion(rng, frames, base, amp=0.3):
+    t = np.arange(frames)[:, None] / 25.0
+    phase = rng.uniform(0, 6.283, size=108)
+    freq = rng.uniform(0.5, 2.0, size=108)
+    return base[None] + amp * np.sin(2 * np.pi * freq * t + phase) + 0.02 * rng.normal(size=(frames, 108))
+
+
+def cli_fixtures(rng):
+    """Small float32 inputs for `freemo metrics` (examples/cli/metrics.tests.cmake) and the numbers it must print."""
+    base = rng.uniform(-3, 3, size=108)
+    gt = synthetic_motion(rng, 50, base).astype(np.float32)
+    pred = np.stack([synthetic_motion(rng, 50, base) for _ in range(2)]).astype(np.float32)
+    real = synthetic_motion(rng, 150, base).astype(np.float32)
+    d = os.path.join(OUT, "cli")
+    os.makedirs(d, exist_ok=True)
+    np.save(os.path.join(d, "gt.npy"), gt)
+    np.save(os.path.join(d, "pred.npy"), pred)
+    np.save(os.path.join(d, "real.npy"), real)
+    np.save(os.path.join(d, "units.npy"), (gt * 1000).astype(np.float32))
+    nan = gt[:2].copy()
+    nan[1, 5] = np.nan
+    np.save(os.path.join(d, "nan.npy"), nan)
+    g, p = gt.astype(np.float64), pred.astype(np.float64)
+    ga, pa = arm_hand(g), arm_hand(p)
+    expected = {
+        "lvd": lvd(pa, ga), "diversity": diversity(pa), "l1div": l1div(pa), "pck": pck(pa, ga), "pck_alpha_0_02": pck(pa, ga, alpha=0.02), "l1": l1(pa, ga),
+        "lvd_all_points": lvd(p, g),
+        "lvd_last_step_velocity": lvd(arm_hand(last_step_velocity(g)), ga),
+        "lvd_mean_velocity": lvd(arm_hand(mean_velocity(g)), ga),
+    }
+    with open(os.path.join(d, "expected.txt"), "w") as f:
+        f.write("# numbers `freemo metrics --pred pred.npy --gt gt.npy` must print (arm-and-hand points unless said)\n")
+        for k, v in expected.items():
+            f.write("%s %.9g\n" % (k, v))
 
 
 if __name__ == "__main__":
