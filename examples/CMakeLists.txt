@@ -19,6 +19,12 @@ file(CONFIGURE OUTPUT "${CMAKE_CURRENT_BINARY_DIR}/cli_gen/cli_commands.gen.hpp"
 add_executable(freemo_cli cli/main.cpp)
 set_target_properties(freemo_cli PROPERTIES OUTPUT_NAME freemo)
 target_include_directories(freemo_cli PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR}/cli_gen)
+# The model `freemo generate` uses without --model (installed to share/freemo; the source tree's copy otherwise).
+set(FREEMO_BUNDLED_MODEL_FILE "${CMAKE_CURRENT_SOURCE_DIR}/bundled/freemo-small.freemo")
+target_compile_definitions(freemo_cli PRIVATE FREEMO_BUNDLED_MODEL="${FREEMO_BUNDLED_MODEL_FILE}")
+if(EXISTS "${FREEMO_BUNDLED_MODEL_FILE}")
+  install(FILES "${FREEMO_BUNDLED_MODEL_FILE}" DESTINATION ${CMAKE_INSTALL_DATADIR}/freemo)
+endif()
 target_link_libraries(freemo_cli PRIVATE freemo::freemo CLI11::CLI11 freemo_project_flags)
 
 # A first network trained end to end (docs/getting-started.md).

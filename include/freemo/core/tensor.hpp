@@ -17,14 +17,19 @@
 #include <vector>
 #include <xtensor/xarray.hpp>
 
+#include "freemo/core/aligned.hpp"
 #include "freemo/core/error.hpp"
 
 namespace freemo {
 
 /// N-d, row-major, run-time shaped tensor. Batch and time are run-time sizes; layers check the feature widths they
-/// fix at compile time.
+/// fix at compile time. Its data starts on a 64-byte boundary (core/aligned.hpp: reproducible rounding).
 template <class T = float>
-using Tensor = xt::xarray<T, xt::layout_type::row_major>;
+using Tensor = xt::xarray<T, xt::layout_type::row_major, AlignedAllocator<T>>;
+
+/// A flat buffer (parameters, gradients, optimiser state) with the same alignment.
+template <class T>
+using AlignedVector = std::vector<T, AlignedAllocator<T>>;
 
 using Shape = std::vector<std::size_t>;
 

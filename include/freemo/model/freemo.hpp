@@ -50,6 +50,15 @@ struct Outputs {
   Tensor<T> e_history, e_future;          ///< embeddings
 };
 
+/// The gradients of the weighted total loss with respect to the outputs a backward needs (FreeMo::loss).
+template <class T>
+struct LossGradients {
+  Tensor<T> prediction;                   ///< d total / d prediction (B, P, T)
+  Tensor<T> rhythm;                       ///< d total / d G_r output (zero mode; empty in trans mode)
+  Tensor<T> mu, logvar;                   ///< (B, L): the L_vae part (the reparameterisation's is added in backward)
+  Tensor<T> recon_history, recon_future;  ///< L_reg
+};
+
 template <class PoseBranch, class RhythmBranch>
 struct FreeMo {
   using scalar_type = typename PoseBranch::scalar_type;
@@ -79,8 +88,8 @@ struct FreeMo {
     typename Dec::workspace_type dec, dec_rh, dec_rf;
     typename Gr::workspace_type gr;
     DecoderCode<T> code, code_rh, code_rf, g_code, g_code_rh, g_code_rf;
-    Tensor<T> his_style, fut_style, eps, mask, centred, g_pred, g_tmp, g_rhythm, g_mu, g_logvar, g_z, g_mu2,
-        g_logvar2, g_his_style, g_fut_style, g_e_his, g_e_fut, g_e_tmp, g_recon;
+    Tensor<T> his_style, fut_style, eps, g_mu, g_logvar, g_z, g_mu2, g_logvar2, g_his_style, g_fut_style, g_e_his,
+        g_e_fut, g_e_tmp;
   };
 
   static std::string type_name() {
@@ -106,9 +115,22 @@ struct FreeMo {
 
   /// Forward of the training objective of one batch of `mode` windows; with `grads` (not null) also its backward,
   /// ACCUMULATING d(total)/d(parameters) into grads (parameter_count entries). `step` drives the annealed weights.
+  /// The three phases are also public, for a batch split into shards (forward each shard, `loss` once over the whole
+  /// batch, backward each shard; see train.hpp): objective = forward_pass + loss + backward_pass.
   LossTerms objective(const Context& ctx, Weights<T> w, Mode mode, const Window<T>& in, const LossOptions& opt,
                       std::uint64_t step, T* grads, Outputs<T>& out, Workspace& ws) const {
-    opt.validate();
+    forward_pass(ctx, w, mode, in, out, ws);
+    if (!grads) return loss(mode, in, out, opt, step, nullptr);
+    LossGradients<T> g;
+    const LossTerms L = loss(mode, in, out, opt, step, &g);
+    backward_pass(w, mode, in, out, g, grads, ws);
+    return L;
+  }
+
+  /// Phase 1: every output of one batch (or shard) of `mode` windows (checks the shapes; noise from `in.noise` or
+  /// drawn from ctx.child(3).seed).
+  void forward_pass(const Context& ctx, Weights<T> w, Mode mode, const Window<T>& in, Outputs<T>& out,
+                    Workspace& ws) const {
     const std::string who = "FreeMo::objective";
     if (in.history.dimension() != 3 || in.history.shape()[1] != pose_dim || in.history.shape()[2] == 0)
       require_shape(who, "history", in.history, {0, pose_dim, 1});
@@ -123,7 +145,6 @@ struct FreeMo {
     const auto& dec = pose.decoder;
     const auto& gr = rhythm.generator;
 
-    // ---- forward
     enc.forward(ctx.child(0), enc_w(w), in.history, out.e_history, ws.enc_his);
     enc.forward(ctx.child(1), enc_w(w), in.future, out.e_future, ws.enc_fut);
     detail::take_columns(out.e_history, content_dim, style_dim, ws.his_style);
@@ -159,47 +180,66 @@ struct FreeMo {
     dec.forward(ctx.child(8), dec_w(w), ws.code_rh, in.history.shape()[2], out.recon_history, ws.dec_rh);
     lat.reconstruct(ctx.child(9), lat_w(w), out.e_future, ws.code_rf, ws.lat_rf);
     dec.forward(ctx.child(10), dec_w(w), ws.code_rf, steps, out.recon_future, ws.dec_rf);
+  }
 
-    // ---- losses
+  /// Phase 2: the loss terms of a whole batch from its inputs and outputs (paper eq. 5-11, official HEAD
+  /// freeMo_dev.py L692-832) and, with `g`, the gradients of the weighted total with respect to the outputs.
+  /// Static: it needs no parameters.
+  static LossTerms loss(Mode mode, const Window<T>& in, const Outputs<T>& out, const LossOptions& opt,
+                        std::uint64_t step, LossGradients<T>* g) {
+    opt.validate();
+    const bool trans = mode == Mode::trans;
     LossTerms L;
     L.w_rec = opt.keypoint.at(step);
     L.w_vae = trans ? opt.kl.at(step) : opt.zero_latent.at(step);
     L.w_rhythm = trans ? 0.0 : opt.audio.at(step);
     L.w_reg = opt.recon_input.at(step);
     L.w_velocity = opt.velocity.at(step);
-    const bool g = grads != nullptr;
+    Tensor<T> g_vel;
     if (trans) {
-      ws.mask = confidence_mask(in.confidence, in.future, opt.confidence_threshold);
-      L.rec = nn::mse_loss(out.prediction, in.future, g ? &ws.g_pred : nullptr, &ws.mask);
-      L.vae = gated_kl(out.mu, out.logvar, opt.kl_tolerance, g ? &ws.g_mu : nullptr, g ? &ws.g_logvar : nullptr);
+      const Tensor<T> mask = confidence_mask(in.confidence, in.future, opt.confidence_threshold);
+      L.rec = nn::mse_loss(out.prediction, in.future, g ? &g->prediction : nullptr, &mask);
+      L.vae = gated_kl(out.mu, out.logvar, opt.kl_tolerance, g ? &g->mu : nullptr, g ? &g->logvar : nullptr);
     } else {
-      L.rec = nn::mse_loss(out.prediction, in.future, g ? &ws.g_pred : nullptr);
-      L.vae = zero_latent_loss(out.mu, out.logvar, opt.zero_latent_form, g ? &ws.g_mu : nullptr,
-                               g ? &ws.g_logvar : nullptr);
-      ws.centred = temporally_centred(in.future);
-      L.rhythm = nn::mse_loss(out.rhythm, ws.centred, g ? &ws.g_rhythm : nullptr);
+      L.rec = nn::mse_loss(out.prediction, in.future, g ? &g->prediction : nullptr);
+      L.vae = zero_latent_loss(out.mu, out.logvar, opt.zero_latent_form, g ? &g->mu : nullptr,
+                               g ? &g->logvar : nullptr);
+      L.rhythm = nn::mse_loss(out.rhythm, temporally_centred(in.future), g ? &g->rhythm : nullptr);
     }
-    L.velocity = velocity_loss(out.prediction, in.future, in.history, opt.velocity_length, g ? &ws.g_tmp : nullptr);
-    Tensor<T> g_rh, g_rf;
-    L.reg = static_cast<double>(nn::mse_loss(out.recon_history, in.history, g ? &g_rh : nullptr)) +
-            static_cast<double>(nn::mse_loss(out.recon_future, in.future, g ? &g_rf : nullptr));
+    L.velocity = velocity_loss(out.prediction, in.future, in.history, opt.velocity_length, g ? &g_vel : nullptr);
+    L.reg = static_cast<double>(nn::mse_loss(out.recon_history, in.history, g ? &g->recon_history : nullptr)) +
+            static_cast<double>(nn::mse_loss(out.recon_future, in.future, g ? &g->recon_future : nullptr));
     L.total = L.w_rec * L.rec + L.w_vae * L.vae + L.w_rhythm * L.rhythm + L.w_reg * L.reg + L.w_velocity * L.velocity;
     if (!g) return L;
-
-    // ---- backward
     const T wr = static_cast<T>(L.w_rec), wv = static_cast<T>(L.w_vae), wa = static_cast<T>(L.w_rhythm),
             wg = static_cast<T>(L.w_reg), wl = static_cast<T>(L.w_velocity);
-    as_vector(ws.g_pred) = wr * as_vector(ws.g_pred) + wl * as_vector(ws.g_tmp);
-    if (!trans) {
-      ensure_shape_like(ws.g_tmp, ws.g_pred);
-      as_vector(ws.g_tmp) = as_vector(ws.g_pred) + wa * as_vector(ws.g_rhythm);
-      gr.backward(gr_w(w), grads + rhythm_offset, in.audio, out.rhythm, ws.g_tmp, nullptr, ws.gr);
-    }
-    dec.backward(dec_w(w), grads + PoseBranch::off[3], ws.g_pred, ws.g_code, ws.dec);
+    // d total / d prediction; in zero mode the rhythm output also gets the prediction's gradient (prediction =
+    // pose prediction + rhythm) plus its own L_r term.
+    as_vector(g->prediction) = wr * as_vector(g->prediction) + wl * as_vector(g_vel);
+    if (!trans) as_vector(g->rhythm) = as_vector(g->prediction) + wa * as_vector(g->rhythm);
+    as_vector(g->mu) *= wv;
+    as_vector(g->logvar) *= wv;
+    as_vector(g->recon_history) *= wg;
+    as_vector(g->recon_future) *= wg;
+    return L;
+  }
+
+  /// Phase 3: the backward of one batch (or shard) from the output gradients `g` (rows matching `in`), after its
+  /// forward_pass with the same workspace; ACCUMULATES into grads.
+  void backward_pass(Weights<T> w, Mode mode, const Window<T>& in, const Outputs<T>& out, const LossGradients<T>& g,
+                     T* grads, Workspace& ws) const {
+    const bool trans = mode == Mode::trans;
+    const auto& enc = pose.encoder;
+    const auto& post = pose.posterior;
+    const auto& lat = pose.latent_decoder;
+    const auto& dec = pose.decoder;
+    const auto& gr = rhythm.generator;
+    if (!trans) gr.backward(gr_w(w), grads + rhythm_offset, in.audio, out.rhythm, g.rhythm, nullptr, ws.gr);
+    dec.backward(dec_w(w), grads + PoseBranch::off[3], g.prediction, ws.g_code, ws.dec);
     T* lat_g = grads + PoseBranch::off[2];
     lat.backward(lat_w(w), lat_g, ws.g_code, trans ? &ws.g_z : nullptr, &ws.g_e_his, ws.lat);
-    as_vector(ws.g_mu) *= wv;
-    as_vector(ws.g_logvar) *= wv;
+    ws.g_mu = g.mu;
+    ws.g_logvar = g.logvar;
     if (trans) {
       nn::reparameterize_backward(out.mu, out.logvar, ws.eps, ws.g_z, &ws.g_mu2, &ws.g_logvar2);
       as_vector(ws.g_mu) += as_vector(ws.g_mu2);
@@ -208,19 +248,16 @@ struct FreeMo {
     post.backward(post_w(w), grads + PoseBranch::off[1], ws.g_mu, ws.g_logvar, &ws.g_his_style, &ws.g_fut_style,
                   ws.post);
     // L_reg
-    as_vector(g_rh) *= wg;
-    as_vector(g_rf) *= wg;
-    dec.backward(dec_w(w), grads + PoseBranch::off[3], g_rh, ws.g_code_rh, ws.dec_rh);
+    dec.backward(dec_w(w), grads + PoseBranch::off[3], g.recon_history, ws.g_code_rh, ws.dec_rh);
     lat.reconstruct_backward(lat_w(w), lat_g, ws.g_code_rh, &ws.g_e_tmp, ws.lat_rh);
     as_vector(ws.g_e_his) += as_vector(ws.g_e_tmp);
-    dec.backward(dec_w(w), grads + PoseBranch::off[3], g_rf, ws.g_code_rf, ws.dec_rf);
+    dec.backward(dec_w(w), grads + PoseBranch::off[3], g.recon_future, ws.g_code_rf, ws.dec_rf);
     lat.reconstruct_backward(lat_w(w), lat_g, ws.g_code_rf, &ws.g_e_fut, ws.lat_rf);
     const auto sc = static_cast<Eigen::Index>(style_dim);
     as_matrix(ws.g_e_his).rightCols(sc) += as_matrix(ws.g_his_style);
     as_matrix(ws.g_e_fut).rightCols(sc) += as_matrix(ws.g_fut_style);
     enc.backward(enc_w(w), grads + PoseBranch::off[0], in.history, out.e_history, ws.g_e_his, nullptr, ws.enc_his);
     enc.backward(enc_w(w), grads + PoseBranch::off[0], in.future, out.e_future, ws.g_e_fut, nullptr, ws.enc_fut);
-    return L;
   }
 
   /// One inference step (official evaluate / infer_on_audio): from the previous chunk (B, P, T) predict the next
@@ -293,12 +330,12 @@ class Parameters {
   }
 
  private:
-  std::span<T> find(std::string_view name, std::vector<T>& buf) {
+  std::span<T> find(std::string_view name, AlignedVector<T>& buf) {
     const auto& i = info(name);
     return std::span<T>(buf.data() + i.offset, i.size());
   }
   Net net_;
-  std::vector<T> params_, grads_;
+  AlignedVector<T> params_, grads_;
   nn::ParameterTable table_;
 };
 

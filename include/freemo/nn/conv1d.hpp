@@ -34,9 +34,9 @@ struct Conv1d {
   static constexpr std::size_t parameter_count = Out * In * K + (Bias ? Out : 0);
 
   struct workspace_type {
-    std::vector<T> cols;   ///< (In*K, batch*Lout) row-major: the input gathered under every kernel tap
-    std::vector<T> out;    ///< (Out, batch*Lout): the product in forward, the gathered output gradient in backward
-    std::vector<T> gcols;  ///< (In*K, batch*Lout): gradient of cols
+    AlignedVector<T> cols;   ///< (In*K, batch*Lout) row-major: the input gathered under every kernel tap
+    AlignedVector<T> out;    ///< (Out, batch*Lout): the product in forward, the gathered output gradient in backward
+    AlignedVector<T> gcols;  ///< (In*K, batch*Lout): gradient of cols
     std::size_t batch = 0, length = 0;  ///< input sizes of the forward that filled cols
     bool filled = false;
   };

@@ -23,7 +23,7 @@ struct Dropout {
   bool enabled = true;  ///< false makes the layer the identity in every mode
 
   struct workspace_type {
-    std::vector<T> mask;  ///< 0 or 1 / (1 - p) per element, from the last active forward
+    AlignedVector<T> mask;  ///< 0 or 1 / (1 - p) per element, from the last active forward
     bool active = false;  ///< the last forward applied a mask
   };
 

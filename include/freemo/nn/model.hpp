@@ -102,7 +102,7 @@ class Model {
   }
 
   Net net_;
-  std::vector<T> params_, grads_, buffers_;
+  AlignedVector<T> params_, grads_, buffers_;
   ParameterTable table_;
 };
 

@@ -28,7 +28,7 @@ struct LayerNorm {
   T eps = T(1e-5);
 
   struct workspace_type {
-    std::vector<T> mean, rstd;  ///< per row, for backward
+    AlignedVector<T> mean, rstd;  ///< per row, for backward
   };
 
   static std::string type_name() { return "LayerNorm<" + std::to_string(N) + ">"; }
@@ -126,7 +126,7 @@ struct BatchNorm1d {
   T momentum = T(0.1);
 
   struct workspace_type {
-    std::vector<T> mean, rstd;  ///< per channel: the statistics forward normalised with
+    AlignedVector<T> mean, rstd;  ///< per channel: the statistics forward normalised with
     bool batch_statistics = false;  ///< forward ran in training mode (the statistics depend on x)
     std::size_t count = 0;          ///< values per channel in that forward
   };

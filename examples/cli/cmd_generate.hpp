@@ -1,0 +1,175 @@
+// `freemo generate IN.wav [--textgrid F | --switch keyword|prosody|manual:0101...|bernoulli:P] [--initial F.npy]
+// [--samples N] [--seed S] [--model M] -o OUT.npy|OUT.json`: body motion for a speech recording with a trained FreeMo
+// (model/generate.hpp; official generate_on_audio.py / infer_on_audio).
+//
+//   frames      25 x ceil(duration in s): one 1 s chunk of 25 frames per started second
+//   switch      keyword: the official word rule on --textgrid's words (the default with --textgrid); prosody: from
+//               the audio alone (the default without); manual:0101...: one code per chunk (shorter strings are
+//               refused); bernoulli:P: each chunk 1 with probability P (seeded by --seed)
+//   initial     --initial F.npy in localised units (neck at 0, units of the neck-nose distance, y down): (25, 108),
+//               (1, 25, 108), (N, 25, 108) or any (F >= 25, 108) of which the first 25 frames are taken; default: the
+//               training data's mean pose, held still for 25 frames
+//   output      .npy: float32 (samples, frames, 108) in localised units; .json: the official JSON layout (a list of
+//               samples of frames of 108 values); written atomically
+//   --model     a `freemo train` file; default: the bundled model (model_presets.hpp: bundled_model)
+#pragma once
+
+#include <filesystem>
+#include <iostream>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "cli/command.hpp"
+#include "cli/model_presets.hpp"
+#include "freemo/audio/audio_file.hpp"
+#include "freemo/audio/mfcc.hpp"
+#include "freemo/io/checkpoint.hpp"
+#include "freemo/io/npy.hpp"
+#include "freemo/model/checkpoint.hpp"
+#include "freemo/model/generate.hpp"
+#include "freemo/model/switch.hpp"
+#include "freemo/model/trained.hpp"
+#include "freemo/motion/json_motion.hpp"
+#include "freemo/motion/skeleton.hpp"
+#include "freemo/text/textgrid.hpp"
+
+namespace freemo::cli {
+
+namespace generate_cli {
+
+struct Settings {
+  std::string input, textgrid, switch_spec, initial, model, output;
+  std::size_t samples = 64;
+  std::uint64_t seed = 0;
+};
+
+/// The switch codes of `n` chunks as the options say; `what` describes them for the summary line.
+inline std::vector<int> switch_codes(const Settings& s, const audio::Audio& sound, std::size_t n, std::string& what) {
+  std::string spec = s.switch_spec;
+  if (spec.empty()) spec = s.textgrid.empty() ? "prosody" : "keyword";
+  if (spec == "keyword") {
+    if (s.textgrid.empty()) throw value_error("generate: --switch keyword needs the words: give --textgrid F.TextGrid");
+    what = "keyword (" + s.textgrid + ")";
+    return model::KeywordSwitch::from_file(s.textgrid).codes(n);
+  }
+  if (!s.textgrid.empty()) throw value_error("generate: --textgrid is used by --switch keyword only");
+  if (spec == "prosody") {
+    what = "prosody";
+    return model::ProsodySwitch<float>(sound).codes(n);
+  }
+  if (spec.rfind("manual:", 0) == 0) {
+    std::vector<int> c = model::parse_codes(spec.substr(7));
+    if (c.size() < n)
+      throw value_error("generate: --switch manual: gives " + std::to_string(c.size()) + " codes, the audio needs " +
+                        std::to_string(n) + " (one per started second)");
+    c.resize(n);
+    what = "manual";
+    return c;
+  }
+  if (spec.rfind("bernoulli:", 0) == 0) {
+    double p = 0;
+    try {
+      std::size_t used = 0;
+      p = std::stod(spec.substr(10), &used);
+      if (used != spec.size() - 10) throw std::invalid_argument("trailing characters");
+    } catch (const std::exception&) {
+      throw value_error("generate: --switch bernoulli:P needs a probability, got '" + spec.substr(10) + "'");
+    }
+    what = "bernoulli " + spec.substr(10);
+    return model::BernoulliSwitch(p, s.seed).codes(n);
+  }
+  throw value_error("generate: unknown --switch '" + spec + "' (keyword, prosody, manual:0101..., bernoulli:P)");
+}
+
+/// --initial: the first 25 frames of (F, 108), or (25, 108) / (1|N, 25, 108) as they are.
+inline Tensor<float> initial_pose(const std::string& path, std::size_t frames, std::size_t dims) {
+  Tensor<float> x = io::load_npy<float>(path);
+  if (x.dimension() == 2 && x.shape()[1] == dims && x.shape()[0] >= frames) {
+    Tensor<float> y = Tensor<float>::from_shape({frames, dims});
+    std::copy(x.data(), x.data() + frames * dims, y.data());
+    return y;
+  }
+  if (x.dimension() == 3) return x;  // generate checks (1|N, 25, 108)
+  throw shape_error("generate: --initial '" + path + "' has shape " + shape_string(x.shape()) + "; expected (F >= " +
+                    std::to_string(frames) + ", " + std::to_string(dims) + ") or (1|N, " + std::to_string(frames) +
+                    ", " + std::to_string(dims) + ")");
+}
+
+template <class Net>
+int run(const Settings& s, const io::Checkpoint& ckpt, const std::string& model_path) {
+  namespace fs = std::filesystem;
+  const fs::path out(s.output);
+  const std::string ext = out.extension().string();
+  if (ext != ".npy" && ext != ".json") throw value_error("generate: -o must end in .npy or .json, got '" + s.output + "'");
+  if (s.samples == 0) throw value_error("generate: --samples must be positive");
+
+  model::Parameters<Net> params(Net{}, 0);
+  model::load_into(params, ckpt, model_path);
+  const model::ModelCard<float> card = model::model_card<float>(ckpt, model_path);
+  const audio::MfccOptions fopt = card.feature_options();
+  audio::ReadOptions ro;
+  ro.sample_rate = fopt.sample_rate;
+  const audio::Audio sound = audio::read_audio(s.input, ro);
+  const std::size_t n = model::chunks_for_duration(sound.duration());
+  if (n == 0) throw value_error("generate: '" + s.input + "' holds no samples");
+  std::string what;
+  const std::vector<int> codes = switch_codes(s, sound, n, what);
+  const audio::Mfcc<float> mfcc(fopt);
+  const Tensor<float> features = mfcc.compute(sound.samples);
+  const Tensor<float> initial =
+      s.initial.empty() ? card.mean_pose_chunk() : initial_pose(s.initial, card.frames_per_chunk, Net::pose_dim);
+
+  model::GenerateOptions gopt;
+  gopt.samples = s.samples;
+  gopt.seed = s.seed;
+  gopt.fps = card.fps;
+  gopt.frames_per_chunk = card.frames_per_chunk;
+  const std::size_t rows = audio::feature_frames_per_motion_frame(fopt, card.fps);
+  const Tensor<float> motion =
+      model::generate(params.net(), params.weights(), card.stats, features, rows, codes, initial, gopt);
+
+  if (ext == ".npy") {
+    io::save_npy(out, motion);
+  } else {
+    motion::MotionSet<float> set;
+    const std::size_t F = motion.shape()[1];
+    for (std::size_t b = 0; b < s.samples; ++b) {
+      motion::Motion<float> m = motion::Motion<float>::zeros(motion::freemo54(), F, card.fps);
+      std::copy(motion.data() + b * F * Net::pose_dim, motion.data() + (b + 1) * F * Net::pose_dim,
+                m.positions.data());
+      set.push_back(std::move(m));
+    }
+    motion::save_official_json(out, set);
+  }
+  std::cout << "wrote " << s.output << ": " << s.samples << " samples x " << motion.shape()[1] << " frames x "
+            << Net::pose_dim << " (" << sound.duration() << " s of speech, " << n << " chunks, switch " << what
+            << ": " << model::codes_string(codes) << "; model " << model_path << ", seed " << s.seed << ")\n";
+  return 0;
+}
+
+}  // namespace generate_cli
+
+inline Command add_generate(CLI::App& app) {
+  auto s = std::make_shared<generate_cli::Settings>();
+  CLI::App* cmd = app.add_subcommand("generate", "Generate body motion for a speech recording with a trained model");
+  cmd->add_option("input", s->input, "Speech audio (WAV, FLAC, OGG, ... any rate and channel count)")->required();
+  cmd->add_option("--textgrid", s->textgrid, "Praat TextGrid of the recording's words (for --switch keyword)");
+  cmd->add_option("--switch", s->switch_spec,
+                  "Switch codes: keyword (default with --textgrid), prosody (default without), manual:0101..., "
+                  "bernoulli:P");
+  cmd->add_option("--initial", s->initial, "Initial pose .npy in localised units (default: the training mean pose)");
+  cmd->add_option("--samples", s->samples, "Sequences to generate (official 64)");
+  cmd->add_option("--seed", s->seed, "Seed of the latent draws (and of bernoulli:P)");
+  cmd->add_option("--model", s->model, "A model file from `freemo train` (default: the bundled model)");
+  cmd->add_option("-o,--output", s->output, "OUT.npy (float32 samples x frames x 108) or OUT.json")->required();
+  return {cmd, [s] {
+            const std::string path = s->model.empty() ? bundled_model().string() : s->model;
+            const io::Checkpoint ckpt = io::load_checkpoint(path);
+            const model::ModelCard<float> card = model::model_card<float>(ckpt, path);
+            return with_preset(card.preset,
+                               [&]<class Net>() { return generate_cli::run<Net>(*s, ckpt, path); });
+          }};
+}
+
+}  // namespace freemo::cli

@@ -1,0 +1,245 @@
+// `freemo train --manifest FILE --preset small|paper -o MODEL [--steps N] [--seed S] [--resume] ...`: trains FreeMo
+// (model/train.hpp) on a manifest's clips (motion/dataset.hpp: windows of 2 x 25 frames, auto_label's switch labels,
+// the paper's MFCC) and writes MODEL, a trained checkpoint (model/trained.hpp) with the training state, atomically,
+// every --checkpoint-every steps and at the end. `--resume` continues the run MODEL holds to --steps, with the
+// options it was started with, to the same model an uninterrupted run gives. A NaN or Inf loss stops with a message;
+// MODEL then holds the last good checkpoint. `--log F.csv` writes every step's loss terms (and validations).
+#pragma once
+
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <map>
+#include <memory>
+#include <sstream>
+#include <string>
+#include <thread>
+
+#include "cli/command.hpp"
+#include "cli/model_presets.hpp"
+#include "freemo/io/atomic_file.hpp"
+#include "freemo/model/checkpoint.hpp"
+#include "freemo/model/train.hpp"
+#include "freemo/model/trained.hpp"
+#include "freemo/motion/dataset.hpp"
+
+namespace freemo::cli {
+
+namespace train_cli {
+
+struct Settings {
+  std::string manifest, preset = "small", output, log, losses = "paper", speaker;
+  std::uint64_t steps = 50000, seed = 1, validate_every = 500, checkpoint_every = 1000;
+  std::size_t batch = 64, threads = 0, shards = 0, stride = 1;
+  double lr = 1e-4;
+  bool resume = false, no_progress = false, slim = false;
+  CLI::App* cmd = nullptr;
+};
+
+inline std::string num(double v) {
+  std::ostringstream o;
+  o.precision(17);
+  o << v;
+  return o.str();
+}
+
+/// The options a run is defined by, as metadata (a resumed run must use the same).
+inline std::map<std::string, std::string> run_metadata(const Settings& s, std::size_t shards) {
+  return {{"train.manifest", s.manifest},  {"train.seed", std::to_string(s.seed)},
+          {"train.batch", std::to_string(s.batch)}, {"train.shards", std::to_string(shards)},
+          {"train.lr", num(s.lr)},        {"train.losses", s.losses},
+          {"train.stride", std::to_string(s.stride)}, {"train.speaker", s.speaker}};
+}
+
+/// Resuming: the checkpoint's run options replace the defaults; one given on the command line must agree.
+inline void adopt_run_options(Settings& s, const std::map<std::string, std::string>& meta, const std::string& path) {
+  auto take = [&](const char* key, const char* option, auto& field, auto parse) {
+    auto it = meta.find(key);
+    if (it == meta.end()) throw format_error("'" + path + "' has no '" + key + "': it cannot be resumed");
+    const auto stored = parse(it->second);
+    if (s.cmd->count(option) && !(field == stored))
+      throw value_error("--resume: " + std::string(option) + " differs from the run in '" + path + "' (" +
+                        it->second + "); leave it out to continue that run");
+    field = stored;
+  };
+  auto u64 = [](const std::string& v) { return static_cast<std::uint64_t>(std::stoull(v)); };
+  auto size = [](const std::string& v) { return static_cast<std::size_t>(std::stoull(v)); };
+  auto dbl = [](const std::string& v) { return std::stod(v); };
+  auto str = [](const std::string& v) { return v; };
+  take("train.seed", "--seed", s.seed, u64);
+  take("train.batch", "--batch", s.batch, size);
+  take("train.shards", "--shards", s.shards, size);
+  take("train.lr", "--lr", s.lr, dbl);
+  take("train.losses", "--losses", s.losses, str);
+  take("train.stride", "--stride", s.stride, size);
+  take("train.speaker", "--speaker", s.speaker, str);
+  take("train.manifest", "--manifest", s.manifest, str);
+  auto p = meta.find("freemo.preset");
+  if (p != meta.end()) {
+    if (s.cmd->count("--preset") && p->second != s.preset)
+      throw value_error("--resume: --preset " + s.preset + " differs from the model in '" + path + "' (" + p->second +
+                        ")");
+    s.preset = p->second;
+  }
+}
+
+template <class Net>
+int run(Settings s) {
+  using T = float;
+  namespace fs = std::filesystem;
+  const fs::path out(s.output);
+  io::Checkpoint resumed;
+  if (s.resume) {
+    resumed = io::load_checkpoint(out);
+  }
+  if (s.threads == 0) s.threads = std::max(1u, std::thread::hardware_concurrency());
+
+  model::TrainOptions topt;
+  topt.batch = s.batch;
+  topt.seed = s.seed;
+  topt.threads = s.threads;
+  topt.shards = s.shards;
+  topt.lr = s.lr;
+  if (s.losses == "head") {
+    topt.loss = model::head_loss_options();
+    topt.lr_step = 0;  // HEAD: no schedule
+  } else if (s.losses != "paper") {
+    throw value_error("train: unknown --losses '" + s.losses + "' (choose paper or head)");
+  }
+
+  motion::DatasetOptions dopt;
+  const std::string features = "psf_paper";  // the paper model's 13 x 100 MFCC chunk
+  dopt.features = audio::MfccOptions::preset(features);
+  dopt.stride = s.stride;
+  dopt.default_speaker = s.speaker;
+  if (s.resume) {
+    const auto st = motion::norm_stats_from_checkpoint<double>(resumed, "norm_stats.", s.output);
+    dopt.stats = st;
+  }
+  std::cerr << "train: loading " << s.manifest << "\n";
+  const motion::Manifest manifest = motion::load_manifest(s.manifest);
+  const motion::Dataset<T> data = motion::Dataset<T>::load(manifest, dopt);
+  const auto count = [&](motion::Split sp, int l) { return data.windows(sp, l).size(); };
+  std::cerr << "train: " << data.clips().size() << " clips; windows c=1/c=0: train " << count(motion::Split::train, 1)
+            << "/" << count(motion::Split::train, 0) << ", val " << count(motion::Split::val, 1) << "/"
+            << count(motion::Split::val, 0) << "\n";
+
+  model::Parameters<Net> params(Net{}, s.seed);
+  if (s.resume) model::load_into(params, resumed, s.output);
+  model::Trainer<Net> trainer(params, data, topt);
+  if (s.resume) trainer.restore(resumed);
+
+  model::ModelCard<T> card;
+  card.preset = s.preset;
+  card.features = features;
+  card.stats = data.stats();
+  {
+    // The mean training frame in localised units: the default initial pose of generation.
+    const std::size_t D = Net::pose_dim;
+    std::vector<double> sum(D, 0.0);
+    double frames = 0;
+    for (const auto& c : data.clips()) {
+      if (c.split != motion::Split::train) continue;
+      for (std::size_t f = 0; f < c.frames.shape()[0]; ++f)
+        for (std::size_t d = 0; d < D; ++d) sum[d] += c.frames(f, d);
+      frames += static_cast<double>(c.frames.shape()[0]);
+    }
+    card.mean_pose = Tensor<T>::from_shape({D});
+    for (std::size_t d = 0; d < D; ++d) card.mean_pose(d) = static_cast<T>(sum[d] / frames);
+  }
+  card.metadata = run_metadata(s, topt.shard_count());
+  card.metadata["train.command"] = "freemo train --manifest " + s.manifest + " --preset " + s.preset + " --steps " +
+                                   std::to_string(s.steps) + " --seed " + std::to_string(s.seed) + " --batch " +
+                                   std::to_string(s.batch) + " -o " + s.output;
+
+  std::unique_ptr<std::ofstream> log;
+  if (!s.log.empty()) {
+    log = std::make_unique<std::ofstream>(s.log, s.resume ? std::ios::app : std::ios::trunc);
+    if (!*log) throw io_error("train: cannot write the log '" + s.log + "'");
+    if (!s.resume)
+      *log << "kind,step,total,trans_total,trans_rec,trans_kl,trans_reg,trans_velocity,zero_total,zero_rec,"
+              "zero_latent,zero_rhythm,zero_reg,zero_velocity,grad_norm,lr\n";
+  }
+  auto row = [&](const char* kind, std::uint64_t step, double total, const model::LossTerms& a,
+                 const model::LossTerms& b, double norm, double lr) {
+    if (!log) return;
+    *log << kind << ',' << step << ',' << num(total) << ',' << num(a.total) << ',' << num(a.rec) << ','
+         << num(a.vae) << ',' << num(a.reg) << ',' << num(a.velocity) << ',' << num(b.total) << ',' << num(b.rec)
+         << ',' << num(b.vae) << ',' << num(b.rhythm) << ',' << num(b.reg) << ',' << num(b.velocity) << ','
+         << num(norm) << ',' << num(lr) << '\n';
+  };
+
+  model::RunOptions ro;
+  ro.steps = s.steps;
+  ro.validate_every = s.validate_every;
+  ro.checkpoint_every = s.checkpoint_every;
+  ro.progress = !s.no_progress;
+  model::RunHooks hooks;
+  hooks.on_step = [&](const model::StepReport& r) { row("train", r.step, r.total, r.trans, r.zero, r.grad_norm, r.lr); };
+  hooks.on_validation = [&](const model::ValidationReport& v) {
+    row("val", v.step, v.total, v.trans, v.zero, 0, 0);
+    if (log) log->flush();
+  };
+  hooks.save = [&](std::uint64_t step) {
+    const bool last = step == s.steps;
+    if (last && s.slim)
+      model::save_trained(out, params, card);
+    else
+      model::save_trained(out, params, card, trainer.state_tensors());
+    if (log) log->flush();
+  };
+  if (trainer.steps_done() >= s.steps) {
+    std::cerr << "train: '" << s.output << "' is already at step " << trainer.steps_done() << " (--steps " << s.steps
+              << ")\n";
+    return 0;
+  }
+  try {
+    model::run_training(trainer, ro, hooks);
+  } catch (const model::non_finite_error& e) {
+    throw error(std::string(e.what()) + "; '" + s.output + "' keeps the last good checkpoint");
+  }
+  std::cerr << "train: wrote " << s.output << " (step " << trainer.steps_done() << ")\n";
+  return 0;
+}
+
+}  // namespace train_cli
+
+inline Command add_train(CLI::App& app) {
+  auto s = std::make_shared<train_cli::Settings>();
+  CLI::App* cmd = app.add_subcommand("train", "Train a FreeMo model on a manifest of (audio, motion) clips");
+  s->cmd = cmd;
+  cmd->add_option("--manifest", s->manifest, "Manifest: '<audio> <motion> [train|val|test] [speaker=<name>]' lines");
+  cmd->add_option("--preset", s->preset, "Model size: small (default) or paper");
+  cmd->add_option("-o,--output", s->output, "The model file to write (and, with --resume, to continue)")->required();
+  cmd->add_option("--steps", s->steps, "Train until this many steps are done (paper: 50000)");
+  cmd->add_option("--seed", s->seed, "Seed of the initial weights, the data order and the noise (official 1)");
+  cmd->add_flag("--resume", s->resume, "Continue the run in the -o file to --steps");
+  cmd->add_option("--batch", s->batch, "Windows of each mode per step (official 64 + 64)");
+  cmd->add_option("--threads", s->threads, "Worker threads (default: all cores)");
+  cmd->add_option("--shards", s->shards,
+                  "Parts of each batch computed in parallel (default: half the threads, rounded up); the result "
+                  "depends on it, not on --threads");
+  cmd->add_option("--lr", s->lr, "Adam's learning rate (official 1e-4)");
+  cmd->add_option("--losses", s->losses, "Loss weights: paper (the paper-era defaults) or head (the official HEAD)");
+  cmd->add_option("--stride", s->stride, "Frames between window starts (official 1)");
+  cmd->add_option("--speaker", s->speaker, "auto_label thresholds for clips without speaker=<name>");
+  cmd->add_option("--validate-every", s->validate_every, "A validation pass every N steps (0: never)");
+  cmd->add_option("--checkpoint-every", s->checkpoint_every, "Write the model file every N steps (0: at the end)");
+  cmd->add_option("--log", s->log, "Write every step's loss terms to this CSV file");
+  cmd->add_flag("--no-progress", s->no_progress, "No progress bar");
+  cmd->add_flag("--slim", s->slim, "Write the final model without the optimiser state (smaller; cannot be resumed)");
+  return {cmd, [s] {
+            train_cli::Settings settings = *s;
+            if (settings.resume) {
+              const io::Checkpoint c = io::load_checkpoint(settings.output);
+              train_cli::adopt_run_options(settings, c.metadata, settings.output);
+            } else if (settings.manifest.empty()) {
+              throw value_error("train: give --manifest FILE (or --resume)");
+            }
+            if (settings.steps == 0) throw value_error("train: --steps must be positive");
+            return with_preset(settings.preset, [&]<class Net>() { return train_cli::run<Net>(settings); });
+          }};
+}
+
+}  // namespace freemo::cli

@@ -1,0 +1,235 @@
+// Generating motion from speech with a trained FreeMo (official 2021 generate_on_audio.py `evaluate`, HEAD
+// freeMo_dev.py infer_on_audio L834-916; reference §6): sequentially over 1 s chunks, from an initial pose chunk;
+// chunk s takes the previous chunk (all T frames of the last prediction, rhythm included), its switch code c_s
+// (1: z from the Prior, fresh per sample; 0: z = 0 and G_r of the chunk's audio added), and predicts T new frames.
+// No overlap, no blending: the chunks are concatenated. N samples run as one batch; the output is denormalised
+// (localised units: neck at the origin, units of the neck-nose distance, as the training data).
+//
+// The audio of chunk s is the features' rows of motion frames [sT, (s+1)T), zero-padded past the end of the signal
+// (the paper model's generate_on_audio.py pads each chunk to 100 MFCC frames with zeros; audio/align.hpp).
+//
+// Randomness: one Rng seeded by GenerateOptions::seed draws z for each c = 1 chunk in order, so a seed fixes the
+// result; StreamingGenerator makes the same draws in the same order and gives the offline result bit for bit.
+#pragma once
+
+#include <algorithm>
+#include <cstddef>
+#include <cstdint>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "freemo/audio/align.hpp"
+#include "freemo/audio/mfcc_options.hpp"
+#include "freemo/audio/mfcc.hpp"
+#include "freemo/audio/streaming.hpp"
+#include "freemo/core/error.hpp"
+#include "freemo/core/random.hpp"
+#include "freemo/core/tensor.hpp"
+#include "freemo/model/freemo.hpp"
+#include "freemo/motion/normalize.hpp"
+
+namespace freemo::model {
+
+struct GenerateOptions {
+  std::size_t samples = 64;   ///< sequences generated at once (official batch 64)
+  std::uint64_t seed = 0;     ///< seeds the prior's draws
+  std::size_t frames_per_chunk = 25;  ///< T: frames of one chunk (1 s at 25 fps)
+  double fps = 25;            ///< motion frame rate (the features must have a whole number of rows per frame)
+};
+
+namespace generate_detail {
+
+/// The initial chunk (B, D, T), normalised, from `initial` in localised units: (T, D) for every sample, (S, T, D) with
+/// S == B (one per sample) or S == 1.
+template <class T>
+Tensor<T> initial_chunk(const Tensor<T>& initial, const motion::NormStats<T>& stats, std::size_t B, std::size_t D,
+                        std::size_t steps) {
+  const std::string who = "generate: the initial pose";
+  std::size_t S = 1;
+  if (initial.dimension() == 3) {
+    S = initial.shape()[0];
+    if ((S != 1 && S != B) || initial.shape()[1] != steps || initial.shape()[2] != D)
+      throw shape_error(who + " has shape " + shape_string(initial.shape()) + "; expected (" + std::to_string(steps) +
+                        ", " + std::to_string(D) + "), (1, " + std::to_string(steps) + ", " + std::to_string(D) +
+                        ") or (" + std::to_string(B) + ", " + std::to_string(steps) + ", " + std::to_string(D) + ")");
+  } else if (initial.dimension() != 2 || initial.shape()[0] != steps || initial.shape()[1] != D) {
+    throw shape_error(who + " has shape " + shape_string(initial.shape()) + "; expected (" + std::to_string(steps) +
+                      ", " + std::to_string(D) + ") frames x dimensions");
+  }
+  for (auto v : initial)
+    if (!std::isfinite(static_cast<double>(v))) throw value_error(who + " holds a NaN or infinite value");
+  Tensor<T> out = Tensor<T>::from_shape({B, D, steps});
+  for (std::size_t b = 0; b < B; ++b) {
+    const T* src = initial.data() + (S == 1 ? 0 : b) * steps * D;
+    for (std::size_t t = 0; t < steps; ++t)
+      for (std::size_t d = 0; d < D; ++d)
+        out.data()[(b * D + d) * steps + t] = (src[t * D + d] - stats.mean(d)) / stats.stddev(d);
+  }
+  return out;
+}
+
+/// The audio input of chunk s: rows [s A, (s + 1) A) of `rows` (have x C, time-major; the row index of rows[0]
+/// is `first`), zeros past `have` (past the end of the signal), as (B, C, A) for the rhythm generator.
+template <class T>
+Tensor<T> audio_chunk(const T* rows, std::size_t first, std::size_t have, std::size_t C, std::size_t s,
+                      std::size_t A, std::size_t B) {
+  Tensor<T> out = Tensor<T>::from_shape({B, C, A});
+  out.fill(T(0));
+  for (std::size_t a = 0; a < A; ++a) {
+    const std::size_t r = s * A + a;
+    if (r >= first + have) break;
+    for (std::size_t c = 0; c < C; ++c) out.data()[c * A + a] = rows[(r - first) * C + c];
+  }
+  for (std::size_t b = 1; b < B; ++b) std::copy(out.data(), out.data() + C * A, out.data() + b * C * A);
+  return out;
+}
+
+}  // namespace generate_detail
+
+/// The chunk-by-chunk state of a generation: the previous chunk, the prior's Rng, one workspace. The model's
+/// parameters are const and shared (several Generators may run on several threads over one model).
+template <class Net>
+class Generator {
+ public:
+  using T = typename Net::scalar_type;
+  static constexpr std::size_t D = Net::pose_dim;
+
+  /// `initial` in localised units: (T, D), (1, T, D) or (samples, T, D); T = options.frames_per_chunk.
+  Generator(const Net& net, Weights<T> w, const motion::NormStats<T>& stats, const Tensor<T>& initial,
+            const GenerateOptions& options = {})
+      : net_(&net), w_(w), stats_(&stats), opt_(options), rng_(options.seed) {
+    if (opt_.samples == 0) throw value_error("generate: samples must be positive");
+    if (opt_.frames_per_chunk == 0) throw value_error("generate: frames_per_chunk must be positive");
+    if (stats.dims() != D)
+      throw shape_error("generate: the normalisation statistics have " + std::to_string(stats.dims()) +
+                        " dimensions, the model " + std::to_string(D));
+    prev_ = generate_detail::initial_chunk(initial, stats, opt_.samples, D, opt_.frames_per_chunk);
+  }
+
+  [[nodiscard]] std::size_t chunks_done() const { return done_; }
+  [[nodiscard]] const GenerateOptions& options() const { return opt_; }
+
+  /// The next chunk from its audio, (samples, C, A) as the rhythm generator takes it (used in zero mode only), and
+  /// its switch code; returns (samples, T, D) in localised units.
+  Tensor<T> next(const Tensor<T>& audio, int code) {
+    if (code != 0 && code != 1) throw value_error("generate: switch code " + std::to_string(code) + " (not 0 or 1)");
+    const Mode mode = code ? Mode::trans : Mode::zero;
+    Tensor<T> motion;
+    net_->predict(w_, mode, prev_, audio, opt_.frames_per_chunk, rng_, motion, ws_);
+    prev_ = motion;
+    ++done_;
+    const std::size_t B = opt_.samples, L = opt_.frames_per_chunk;
+    Tensor<T> out = Tensor<T>::from_shape({B, L, D});
+    for (std::size_t b = 0; b < B; ++b)
+      for (std::size_t d = 0; d < D; ++d) {
+        const T m = stats_->mean(d), sd = stats_->stddev(d);
+        const T* src = motion.data() + (b * D + d) * L;
+        for (std::size_t t = 0; t < L; ++t) out.data()[(b * L + t) * D + d] = src[t] * sd + m;
+      }
+    return out;
+  }
+
+ private:
+  const Net* net_;
+  Weights<T> w_;
+  const motion::NormStats<T>* stats_;
+  GenerateOptions opt_;
+  Rng rng_;
+  Tensor<T> prev_;
+  typename Net::Workspace ws_;
+  std::size_t done_ = 0;
+};
+
+/// Offline generation: `codes.size()` chunks of speech whose features (F, C) (time-major, `rows_per_frame` rows
+/// per motion frame: 4 for psf_paper at 25 fps) are given, from `initial` (localised units). Returns
+/// (samples, codes.size() * T, D) in localised units.
+template <class Net>
+Tensor<typename Net::scalar_type> generate(const Net& net, Weights<typename Net::scalar_type> w,
+                                           const motion::NormStats<typename Net::scalar_type>& stats,
+                                           const Tensor<typename Net::scalar_type>& features,
+                                           std::size_t rows_per_frame, const std::vector<int>& codes,
+                                           const Tensor<typename Net::scalar_type>& initial,
+                                           const GenerateOptions& options = {}) {
+  using T = typename Net::scalar_type;
+  if (features.dimension() != 2 || features.shape()[1] != Net::audio_dim)
+    throw shape_error("generate: features have shape " + shape_string(features.shape()) + ", the model takes (F, " +
+                      std::to_string(Net::audio_dim) + ")");
+  for (auto v : features)
+    if (!std::isfinite(static_cast<double>(v))) throw value_error("generate: the features hold a NaN or infinity");
+  Generator<Net> g(net, w, stats, initial, options);
+  const std::size_t B = options.samples, L = options.frames_per_chunk, D = Net::pose_dim, n = codes.size();
+  Tensor<T> out = Tensor<T>::from_shape({B, n * L, D});
+  for (std::size_t s = 0; s < n; ++s) {
+    const Tensor<T> chunk = g.next(generate_detail::audio_chunk(features.data(), 0, features.shape()[0],
+                                                                Net::audio_dim, s, L * rows_per_frame, B),
+                                   codes[s]);
+    for (std::size_t b = 0; b < B; ++b)
+      std::copy(chunk.data() + b * L * D, chunk.data() + (b + 1) * L * D, out.data() + (b * n + s) * L * D);
+  }
+  return out;
+}
+
+/// Streaming generation: audio in, one second (T frames) of motion out as soon as its features are complete, the
+/// same numbers as `generate` on the whole signal (the features come from audio::MfccStream, which matches
+/// Mfcc::compute bit for bit). The switch codes are given ahead (a transcript, a manual string, Bernoulli draws).
+template <class Net>
+class StreamingGenerator {
+ public:
+  using T = typename Net::scalar_type;
+  using Extractor = audio::Mfcc<T, double>;
+
+  /// `mfcc` computes the model's features (the model's training preset); it and the model must outlive this.
+  StreamingGenerator(const Net& net, Weights<T> w, const motion::NormStats<T>& stats, const Extractor& mfcc,
+                     std::vector<int> codes, const Tensor<T>& initial, const GenerateOptions& options = {})
+      : gen_(net, w, stats, initial, options), stream_(mfcc), codes_(std::move(codes)),
+        coeffs_(mfcc.options().num_coefficients),
+        rows_per_frame_(audio::feature_frames_per_motion_frame(mfcc.options(), options.fps)) {
+    if (coeffs_ != Net::audio_dim)
+      throw shape_error("StreamingGenerator: the features have " + std::to_string(coeffs_) +
+                        " coefficients, the model takes " + std::to_string(Net::audio_dim));
+  }
+
+  /// Feeds samples ([-1, 1], at the features' rate) and returns the chunks they complete, each (samples, T, D).
+  std::vector<Tensor<T>> push(std::span<const float> samples) {
+    if (finished_) throw value_error("StreamingGenerator: push after finish");
+    stream_.push(samples, rows_);
+    return emit(false);
+  }
+  /// End of the speech: the chunks left (up to the number of codes), zero-padded past the signal's end.
+  std::vector<Tensor<T>> finish() {
+    if (finished_) throw value_error("StreamingGenerator: finish called twice");
+    stream_.flush(rows_);
+    finished_ = true;
+    return emit(true);
+  }
+  [[nodiscard]] std::size_t chunks_done() const { return gen_.chunks_done(); }
+
+ private:
+  std::vector<Tensor<T>> emit(bool final) {
+    std::vector<Tensor<T>> out;
+    const std::size_t A = gen_.options().frames_per_chunk * rows_per_frame_;
+    while (gen_.chunks_done() < codes_.size()) {
+      const std::size_t s = gen_.chunks_done(), have = rows_.size() / coeffs_;
+      if (!final && first_ + have < (s + 1) * A) break;
+      out.push_back(gen_.next(generate_detail::audio_chunk(rows_.data(), first_, have, coeffs_, s, A,
+                                                           gen_.options().samples),
+                              codes_[s]));
+      // Drop the rows of the chunk just made (later chunks start after them).
+      const std::size_t drop = std::min(have, (s + 1) * A - first_);
+      rows_.erase(rows_.begin(), rows_.begin() + static_cast<std::ptrdiff_t>(drop * coeffs_));
+      first_ += drop;
+    }
+    return out;
+  }
+
+  Generator<Net> gen_;
+  audio::MfccStream<T, double> stream_;
+  std::vector<int> codes_;
+  std::size_t coeffs_, rows_per_frame_;
+  std::vector<T> rows_;      ///< feature rows not yet used, from row first_
+  std::size_t first_ = 0;
+  bool finished_ = false;
+};
+
+}  // namespace freemo::model

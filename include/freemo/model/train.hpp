@@ -1,0 +1,497 @@
+// Training FreeMo (paper sec. 3.4; official trainer/Trainer.py and HEAD freeMo_dev.py L692-832, reference §4): each
+// step takes a batch of c = 1 windows and a batch of c = 0 windows from the official balanced sampling
+// (motion::plan_epoch), adds the two objectives, clips the gradient norm (5) and takes one Adam step (lr 1e-4,
+// paper-era decay x0.95 every 10k steps).
+//
+// Threads: each mode's batch is cut into `shards` row ranges (default: ceil(threads / 2), so one and two threads run
+// the same shards). Every shard's forward runs on its own thread with its own workspace; the loss of each mode is
+// computed once over the whole batch (so the masked mean, the KL gate and the norms are exactly the full batch's);
+// every shard's backward writes its own gradient buffer, and the buffers are added in a fixed order. The result is
+// bitwise the same for the same seed, data and shard count, whatever the thread count or the scheduling.
+//
+// Randomness: epoch e's order comes from Rng(seed, e); step k (from 0) draws its reparameterisation noise and its
+// Dropout masks from seeds derived from (seed, k). So the state of a run is its step count (with Adam's moments and
+// the learning rate): `resume` from a checkpoint continues to exactly the model an uninterrupted run gives.
+#pragma once
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <cstddef>
+#include <cstdint>
+#include <exception>
+#include <functional>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "freemo/core/error.hpp"
+#include "freemo/core/random.hpp"
+#include "freemo/io/checkpoint.hpp"
+#include "freemo/model/freemo.hpp"
+#include "freemo/motion/dataset.hpp"
+#include "freemo/optim/adam.hpp"
+#include "freemo/optim/clip.hpp"
+#include "freemo/optim/schedule.hpp"
+
+namespace freemo::model {
+
+/// A NaN or infinite loss or gradient stopped training.
+class non_finite_error : public error {
+ public:
+  using error::error;
+};
+
+struct TrainOptions {
+  std::size_t batch = 64;          ///< windows of EACH mode per step (official 64 + 64)
+  std::uint64_t seed = 1;          ///< official seed 1
+  std::size_t threads = 1;         ///< worker threads (1: the calling thread only)
+  std::size_t shards = 0;          ///< row ranges per mode's batch; 0: ceil(threads / 2)
+  double lr = 1e-4;                ///< Adam's learning rate (official 1e-4)
+  double beta1 = 0.9, beta2 = 0.999;
+  double clip_norm = 5.0;          ///< L2 norm over all gradients (official 5); 0: no clipping
+  std::int64_t lr_step = 10000;    ///< paper-era StepLR: x lr_gamma every lr_step steps; 0: constant lr (HEAD)
+  double lr_gamma = 0.95;
+  LossOptions loss = paper_loss_options();
+  std::size_t validation_batches = 4;  ///< batches of each mode in a validation pass (fixed, seeded)
+  bool dropout = true;             ///< false: the layers run in evaluation mode during training (no Dropout masks)
+
+  void validate() const {
+    if (batch == 0) throw value_error("TrainOptions: batch must be positive");
+    if (threads == 0) throw value_error("TrainOptions: threads must be positive");
+    if (!(lr > 0) || !std::isfinite(lr)) throw value_error("TrainOptions: lr must be positive and finite");
+    if (!(clip_norm >= 0)) throw value_error("TrainOptions: clip_norm must be >= 0");
+    if (lr_step < 0) throw value_error("TrainOptions: lr_step must be >= 0");
+    if (!(lr_gamma > 0) || !std::isfinite(lr_gamma)) throw value_error("TrainOptions: lr_gamma must be positive");
+    loss.validate();
+  }
+  [[nodiscard]] std::size_t shard_count() const {
+    const std::size_t s = shards ? shards : (threads + 1) / 2;
+    return std::min(s, batch);
+  }
+};
+
+/// What one training step did.
+struct StepReport {
+  std::uint64_t step = 0;    ///< steps done after this one (1 for the first)
+  LossTerms trans, zero;     ///< the two objectives (unweighted terms, weights, weighted totals)
+  double total = 0;          ///< trans.total + zero.total
+  double grad_norm = 0;      ///< before clipping
+  double lr = 0;             ///< the learning rate this step used
+};
+
+/// Mean losses of a validation pass.
+struct ValidationReport {
+  std::uint64_t step = 0;
+  std::size_t batches = 0;   ///< batches of each mode
+  LossTerms trans, zero;
+  double total = 0;
+};
+
+namespace train_detail {
+
+/// Rows [a, b) of a tensor's first axis (an empty tensor stays empty).
+template <class T>
+Tensor<T> rows(const Tensor<T>& x, std::size_t a, std::size_t b) {
+  if (x.dimension() == 0 || x.size() == 0) return Tensor<T>();
+  Shape s = shape_of(x);
+  const std::size_t per = x.size() / s[0];
+  s[0] = b - a;
+  Tensor<T> out = Tensor<T>::from_shape(s);
+  std::copy(x.data() + a * per, x.data() + b * per, out.data());
+  return out;
+}
+
+/// The concatenation along the first axis of parts[i].*member.
+template <class T, class Part, class Member>
+Tensor<T> concat(const std::vector<Part>& parts, Member member) {
+  const Tensor<T>& first = parts[0].*member;
+  if (first.dimension() == 0 || first.size() == 0) return Tensor<T>();
+  Shape s = shape_of(first);
+  std::size_t n = 0;
+  for (const auto& p : parts) n += (p.*member).shape()[0];
+  s[0] = n;
+  Tensor<T> out = Tensor<T>::from_shape(s);
+  T* dst = out.data();
+  for (const auto& p : parts) dst = std::copy((p.*member).data(), (p.*member).data() + (p.*member).size(), dst);
+  return out;
+}
+
+/// Runs f(i) for i in [0, n) on up to `threads` threads (the caller's included); rethrows the first exception.
+template <class F>
+void parallel_for(std::size_t n, std::size_t threads, F&& f) {
+  const std::size_t workers = std::min(threads, n);
+  if (workers <= 1) {
+    for (std::size_t i = 0; i < n; ++i) f(i);
+    return;
+  }
+  std::atomic<std::size_t> next{0};
+  std::exception_ptr failure;
+  std::mutex failure_mutex;
+  auto work = [&] {
+    for (std::size_t i; (i = next.fetch_add(1)) < n;) {
+      try {
+        f(i);
+      } catch (...) {
+        std::lock_guard<std::mutex> lock(failure_mutex);
+        if (!failure) failure = std::current_exception();
+      }
+    }
+  };
+  std::vector<std::thread> pool;
+  pool.reserve(workers - 1);
+  for (std::size_t k = 1; k < workers; ++k) pool.emplace_back(work);
+  work();
+  for (auto& t : pool) t.join();
+  if (failure) std::rethrow_exception(failure);
+}
+
+inline std::uint64_t derive(std::uint64_t seed, std::uint64_t a, std::uint64_t b = 0) {
+  return mix_seed(mix_seed(seed ^ (0x9e3779b97f4a7c15ULL * (a + 1))) ^ (0xbf58476d1ce4e5b9ULL * (b + 1)));
+}
+
+inline LossTerms mean_terms(const std::vector<LossTerms>& v) {
+  LossTerms m;
+  if (v.empty()) return m;
+  for (const auto& t : v) {
+    m.rec += t.rec, m.vae += t.vae, m.rhythm += t.rhythm, m.reg += t.reg, m.velocity += t.velocity;
+    m.total += t.total;
+  }
+  const double n = static_cast<double>(v.size());
+  m.rec /= n, m.vae /= n, m.rhythm /= n, m.reg /= n, m.velocity /= n, m.total /= n;
+  m.w_rec = v[0].w_rec, m.w_vae = v[0].w_vae, m.w_rhythm = v[0].w_rhythm, m.w_reg = v[0].w_reg;
+  m.w_velocity = v[0].w_velocity;
+  return m;
+}
+
+inline bool finite_terms(const LossTerms& t) {
+  return std::isfinite(t.rec) && std::isfinite(t.vae) && std::isfinite(t.rhythm) && std::isfinite(t.reg) &&
+         std::isfinite(t.velocity) && std::isfinite(t.total);
+}
+
+inline std::string describe_terms(const LossTerms& t) {
+  auto f = [](double v) { return std::to_string(v); };
+  return "rec " + f(t.rec) + ", vae " + f(t.vae) + ", rhythm " + f(t.rhythm) + ", reg " + f(t.reg) + ", velocity " +
+         f(t.velocity);
+}
+
+}  // namespace train_detail
+
+/// Trains a FreeMo model (`Parameters<Net>`) on a Dataset's training split. Holds the optimiser state, the step
+/// count and the per-shard workspaces; the model and the dataset must outlive it.
+template <class Net>
+class Trainer {
+ public:
+  using T = typename Net::scalar_type;
+
+  Trainer(Parameters<Net>& model, const motion::Dataset<T>& data, TrainOptions options)
+      : model_(model), data_(data), opt_(std::move(options)),
+        adam_(optim::AdamOptions{opt_.lr, opt_.beta1, opt_.beta2, 1e-8, 0.0, false}),
+        sched_(opt_.lr, opt_.lr_step > 0 ? opt_.lr_step : 1, opt_.lr_step > 0 ? opt_.lr_gamma : 1.0) {
+    opt_.validate();
+    if (data_.dims() != Net::pose_dim)
+      throw shape_error("Trainer: the dataset's poses have " + std::to_string(data_.dims()) + " dimensions, the model " +
+                        std::to_string(Net::pose_dim));
+    if (data_.feature_coefficients() != Net::audio_dim)
+      throw shape_error("Trainer: the dataset's audio features have " + std::to_string(data_.feature_coefficients()) +
+                        " coefficients, the model takes " + std::to_string(Net::audio_dim) +
+                        " (pick the model's feature preset)");
+    const std::size_t nt = data_.windows(motion::Split::train, 1).size(),
+                      nz = data_.windows(motion::Split::train, 0).size();
+    if (nt < opt_.batch || nz < opt_.batch)
+      throw value_error("Trainer: the training split has " + std::to_string(nt) + " c=1 and " + std::to_string(nz) +
+                        " c=0 windows; a step needs " + std::to_string(opt_.batch) + " of each (lower the batch size "
+                        "or add data)");
+    steps_per_epoch_ = std::min(nt, nz) / opt_.batch;
+    const std::size_t S = opt_.shard_count();
+    for (auto* m : {&mode_[0], &mode_[1]}) {
+      m->ws.resize(S);
+      m->out.resize(S);
+      m->in.resize(S);
+      m->grads.resize(S);
+      m->g.resize(S);
+    }
+  }
+
+  [[nodiscard]] const TrainOptions& options() const { return opt_; }
+  [[nodiscard]] std::uint64_t steps_done() const { return step_; }
+  [[nodiscard]] std::size_t steps_per_epoch() const { return steps_per_epoch_; }
+  [[nodiscard]] double lr() const { return adam_.lr(); }
+  [[nodiscard]] const optim::Adam<T>& optimizer() const { return adam_; }
+
+  /// The next step of the run: the batches of step `steps_done()` of its epoch plan.
+  StepReport step() {
+    const std::uint64_t k = step_;
+    const std::uint64_t epoch = k / steps_per_epoch_;
+    if (!plan_ || plan_epoch_ != epoch) {
+      Rng rng(train_detail::derive(opt_.seed, 0x45504f43ULL /* "EPOC" */, epoch));
+      plan_ = motion::plan_epoch(data_, motion::Split::train, opt_.batch, rng);
+      plan_epoch_ = epoch;
+    }
+    const std::size_t j = static_cast<std::size_t>(k % steps_per_epoch_);
+    data_.fill(plan_->trans_batch(j), trans_batch_);
+    data_.fill(plan_->zero_batch(j), zero_batch_);
+    return step(trans_batch_, zero_batch_);
+  }
+
+  /// One step on given batches (each of any size >= 1). Throws non_finite_error, with the model and the optimiser
+  /// unchanged, when a loss or the gradient is not finite.
+  StepReport step(const motion::Batch<T>& trans, const motion::Batch<T>& zero) {
+    const std::uint64_t k = step_;
+    StepReport r;
+    r.lr = adam_.lr();
+    r.trans = run_mode(Mode::trans, trans, k, k + 1, true);
+    r.zero = run_mode(Mode::zero, zero, k, k + 1, true);
+    r.total = r.trans.total + r.zero.total;
+    if (!train_detail::finite_terms(r.trans) || !train_detail::finite_terms(r.zero))
+      throw non_finite_error("training step " + std::to_string(k + 1) + ": the loss is not finite (c=1: " +
+                             train_detail::describe_terms(r.trans) + "; c=0: " +
+                             train_detail::describe_terms(r.zero) + "); the model is left as it was before the step");
+    sum_gradients();
+    std::span<T> g = model_.gradients();
+    double norm = 0;
+    for (T v : g) norm += static_cast<double>(v) * static_cast<double>(v);
+    norm = std::sqrt(norm);
+    r.grad_norm = norm;
+    if (!std::isfinite(norm))
+      throw non_finite_error("training step " + std::to_string(k + 1) + ": the gradient norm is not finite; the "
+                             "model is left as it was before the step");
+    if (opt_.clip_norm > 0) optim::clip_grad_norm(g, opt_.clip_norm);
+    adam_.step(model_.parameters(), std::span<const T>(g));
+    if (opt_.lr_step > 0) sched_.step(adam_);
+    ++step_;
+    r.step = step_;
+    return r;
+  }
+
+  /// Mean losses over `validation_batches` fixed batches of each mode of the validation split (the same batches, the
+  /// same noise at every call; Dropout off; the loss weights of the next training step). nullopt when the split lacks windows of either label.
+  std::optional<ValidationReport> validate() {
+    const std::size_t nt = data_.windows(motion::Split::val, 1).size(),
+                      nz = data_.windows(motion::Split::val, 0).size();
+    const std::size_t b = std::min({opt_.batch, nt, nz});
+    if (b == 0) return std::nullopt;
+    Rng rng(train_detail::derive(opt_.seed, 0x56414cULL /* "VAL" */));
+    const motion::EpochPlan plan = motion::plan_epoch(data_, motion::Split::val, b, rng);
+    const std::size_t n = std::min(opt_.validation_batches, plan.steps());
+    std::vector<LossTerms> lt, lz;
+    motion::Batch<T> bt, bz;
+    for (std::size_t j = 0; j < n; ++j) {
+      data_.fill(plan.trans_batch(j), bt);
+      data_.fill(plan.zero_batch(j), bz);
+      lt.push_back(run_mode(Mode::trans, bt, 0x56414c00ULL + j, step_ + 1, false));
+      lz.push_back(run_mode(Mode::zero, bz, 0x56414c00ULL + j, step_ + 1, false));
+    }
+    ValidationReport v;
+    v.step = step_;
+    v.batches = n;
+    v.trans = train_detail::mean_terms(lt);
+    v.zero = train_detail::mean_terms(lz);
+    v.total = v.trans.total + v.zero.total;
+    return v;
+  }
+
+  /// The state a resumed run needs, as checkpoint tensors: "train.step", Adam's ("optim.*"), the learning rate.
+  [[nodiscard]] std::vector<io::StoredTensor> state_tensors() const {
+    std::vector<io::StoredTensor> out = io::optimizer_state(adam_);
+    out.push_back(io::StoredTensor::scalar_value("train.step", static_cast<double>(step_)));
+    return out;
+  }
+
+  /// Continues from a checkpoint written with state_tensors() (the model's parameters are loaded separately).
+  void restore(const io::Checkpoint& ckpt) {
+    bool found = false;
+    for (const auto& x : ckpt.tensors) found = found || x.name == "train.step";
+    if (!found) throw format_error("Trainer::restore: the checkpoint has no training state ('train.step')");
+    optim::Adam<T> adam = adam_;
+    io::restore_optimizer_state(adam, ckpt);
+    const std::uint64_t step = io::detail::read_count(ckpt, "train.step", "Trainer::restore");
+    if (adam.step_count() != step)
+      throw format_error("Trainer::restore: the checkpoint's step " + std::to_string(step) + " and its optimiser's " +
+                         std::to_string(adam.step_count()) + " differ");
+    // The scheduler's lr is a chain of products; replay it so the next decays are the uninterrupted run's.
+    optim::StepLR sched(opt_.lr, opt_.lr_step > 0 ? opt_.lr_step : 1, opt_.lr_step > 0 ? opt_.lr_gamma : 1.0);
+    if (opt_.lr_step > 0)
+      for (std::uint64_t i = 0; i < step; ++i) sched.step();
+    adam_ = std::move(adam);
+    sched_ = sched;
+    if (opt_.lr_step > 0) adam_.set_lr(sched_.lr());
+    step_ = step;
+    plan_.reset();
+  }
+
+ private:
+  struct ModeState {
+    std::vector<typename Net::Workspace> ws;
+    std::vector<Outputs<T>> out;
+    std::vector<Window<T>> in;
+    std::vector<AlignedVector<T>> grads;
+    std::vector<LossGradients<T>> g;
+    std::size_t used = 0;  ///< shards whose gradient buffers the last backward filled
+  };
+
+  /// Forward (all shards), loss (whole batch) and, when `backward`, backward (all shards) of one mode's batch.
+  LossTerms run_mode(Mode mode, const motion::Batch<T>& batch, std::uint64_t k, std::uint64_t loss_step,
+                     bool backward) {
+    ModeState& m = mode_[mode == Mode::trans ? 0 : 1];
+    const std::size_t B = batch.size();
+    if (B == 0) throw value_error("Trainer: an empty batch");
+    const std::size_t S = std::min(opt_.shard_count(), B);
+    const std::uint64_t mode_id = mode == Mode::trans ? 1 : 0;
+    Window<T> whole;
+    whole.history = batch.pre_poses;
+    whole.future = batch.poses;
+    whole.confidence = batch.conf;
+    whole.audio = batch.audio;
+    if (mode == Mode::trans) {
+      Rng rng(train_detail::derive(opt_.seed, k, 0x4e4f4953ULL /* "NOIS" */));
+      whole.noise = nn::standard_normal<T>({B, Net::latent_dim}, rng);
+    }
+    if (m.ws.size() < S) {
+      m.ws.resize(S), m.out.resize(S), m.in.resize(S), m.grads.resize(S), m.g.resize(S);
+    }
+    auto first = [&](std::size_t s) { return B * s / S; };
+    for (std::size_t s = 0; s < S; ++s) {
+      Window<T>& w = m.in[s];
+      if (S == 1) {
+        w = whole;
+        continue;
+      }
+      const std::size_t a = first(s), b = first(s + 1);
+      w.history = train_detail::rows(whole.history, a, b);
+      w.future = train_detail::rows(whole.future, a, b);
+      w.confidence = train_detail::rows(whole.confidence, a, b);
+      w.audio = train_detail::rows(whole.audio, a, b);
+      w.noise = train_detail::rows(whole.noise, a, b);
+    }
+    const Net& net = model_.net();
+    const Weights<T> wts = model_.weights();
+    train_detail::parallel_for(S, opt_.threads, [&](std::size_t s) {
+      const Context ctx{backward && opt_.dropout, train_detail::derive(opt_.seed, k, 0x44524f50ULL /* "DROP" */ + 2 * s + mode_id)};
+      net.forward_pass(ctx, wts, mode, m.in[s], m.out[s], m.ws[s]);
+    });
+    LossGradients<T> g;
+    LossTerms L;
+    if (S == 1) {
+      L = Net::loss(mode, whole, m.out[0], opt_.loss, loss_step, backward ? &g : nullptr);
+    } else {
+      Outputs<T> all;
+      all.prediction = train_detail::concat<T>(m.out, &Outputs<T>::prediction);
+      all.rhythm = train_detail::concat<T>(m.out, &Outputs<T>::rhythm);
+      all.mu = train_detail::concat<T>(m.out, &Outputs<T>::mu);
+      all.logvar = train_detail::concat<T>(m.out, &Outputs<T>::logvar);
+      all.recon_history = train_detail::concat<T>(m.out, &Outputs<T>::recon_history);
+      all.recon_future = train_detail::concat<T>(m.out, &Outputs<T>::recon_future);
+      L = Net::loss(mode, whole, all, opt_.loss, loss_step, backward ? &g : nullptr);
+    }
+    if (!backward || !train_detail::finite_terms(L)) return L;
+    for (std::size_t s = 0; s < S; ++s) {
+      if (S == 1) {
+        m.g[0] = std::move(g);
+        break;
+      }
+      const std::size_t a = first(s), b = first(s + 1);
+      m.g[s].prediction = train_detail::rows(g.prediction, a, b);
+      m.g[s].rhythm = train_detail::rows(g.rhythm, a, b);
+      m.g[s].mu = train_detail::rows(g.mu, a, b);
+      m.g[s].logvar = train_detail::rows(g.logvar, a, b);
+      m.g[s].recon_history = train_detail::rows(g.recon_history, a, b);
+      m.g[s].recon_future = train_detail::rows(g.recon_future, a, b);
+    }
+    train_detail::parallel_for(S, opt_.threads, [&](std::size_t s) {
+      AlignedVector<T>& buf = m.grads[s];
+      buf.assign(Net::parameter_count, T(0));
+      net.backward_pass(wts, mode, m.in[s], m.out[s], m.g[s], buf.data(), m.ws[s]);
+    });
+    m.used = S;
+    return L;
+  }
+
+  /// model gradients = sum of the shard buffers, c = 1 shards first, each in shard order (a fixed order).
+  void sum_gradients() {
+    std::span<T> g = model_.gradients();
+    const std::size_t n = g.size(), parts = std::max<std::size_t>(1, opt_.threads);
+    train_detail::parallel_for(parts, opt_.threads, [&](std::size_t p) {
+      const std::size_t a = n * p / parts, b = n * (p + 1) / parts;
+      std::fill(g.begin() + static_cast<std::ptrdiff_t>(a), g.begin() + static_cast<std::ptrdiff_t>(b), T(0));
+      for (const ModeState* m : {&mode_[0], &mode_[1]})
+        for (std::size_t s = 0; s < m->used; ++s) {
+          const T* src = m->grads[s].data();
+          for (std::size_t i = a; i < b; ++i) g[i] += src[i];
+        }
+    });
+  }
+
+  Parameters<Net>& model_;
+  const motion::Dataset<T>& data_;
+  TrainOptions opt_;
+  optim::Adam<T> adam_;
+  optim::StepLR sched_;
+  std::uint64_t step_ = 0;
+  std::size_t steps_per_epoch_ = 0;
+  std::optional<motion::EpochPlan> plan_;
+  std::uint64_t plan_epoch_ = 0;
+  motion::Batch<T> trans_batch_, zero_batch_;
+  ModeState mode_[2];
+};
+
+}  // namespace freemo::model
+
+#include "freemo/core/progress.hpp"
+
+namespace freemo::model {
+
+/// How `run_training` drives a Trainer.
+struct RunOptions {
+  std::uint64_t steps = 0;             ///< run until this many steps are done (a resumed trainer continues)
+  std::uint64_t validate_every = 0;    ///< a validation pass every N steps (and after the last); 0: never
+  std::uint64_t checkpoint_every = 0;  ///< `save` every N steps; 0: only after the last step
+  bool progress = true;                ///< a progress bar on stderr
+};
+
+/// What the loop calls back (each may be empty). `save` must write atomically (io::save does), so a crash or a
+/// stop at any moment leaves the last good checkpoint.
+struct RunHooks {
+  std::function<void(const StepReport&)> on_step;
+  std::function<void(const ValidationReport&)> on_validation;
+  std::function<void(std::uint64_t steps_done)> save;
+};
+
+/// Steps `trainer` to `options.steps` with a progress bar (loss terms, steps per second, time left), validation and
+/// checkpoints. A non-finite loss or gradient stops it with non_finite_error (from Trainer::step) before anything
+/// of that step is saved.
+template <class Net>
+void run_training(Trainer<Net>& trainer, const RunOptions& options, const RunHooks& hooks = {}) {
+  const std::uint64_t first = trainer.steps_done();
+  ProgressBar bar("train", static_cast<std::size_t>(options.steps), "steps/s", options.progress);
+  std::string val_text;
+  auto validate = [&] {
+    if (auto v = trainer.validate()) {
+      val_text = " val " + ProgressBar::fixed(v->total, 4);
+      if (hooks.on_validation) hooks.on_validation(*v);
+    }
+  };
+  try {
+    while (trainer.steps_done() < options.steps) {
+      const StepReport r = trainer.step();
+      if (hooks.on_step) hooks.on_step(r);
+      const bool last = r.step == options.steps;
+      if ((options.validate_every && r.step % options.validate_every == 0) || (last && options.validate_every))
+        validate();
+      if (hooks.save && ((options.checkpoint_every && r.step % options.checkpoint_every == 0) || last))
+        hooks.save(r.step);
+      bar.update(static_cast<std::size_t>(r.step),
+                 "loss " + ProgressBar::fixed(r.total, 4) + " (c=1 rec " + ProgressBar::fixed(r.trans.rec, 4) +
+                     " kl " + ProgressBar::fixed(r.trans.vae, 3) + " | c=0 rec " + ProgressBar::fixed(r.zero.rec, 4) +
+                     " r " + ProgressBar::fixed(r.zero.rhythm, 4) + ")" + val_text,
+                 static_cast<std::size_t>(first));
+    }
+  } catch (...) {
+    bar.close();
+    throw;
+  }
+}
+
+}  // namespace freemo::model
