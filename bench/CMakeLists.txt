@@ -12,3 +12,11 @@ endif()
 # MFCC front end (bench/run_mfcc_benchmarks.py runs it with its peers).
 add_executable(bench_mfcc bench_mfcc.cpp)
 target_link_libraries(bench_mfcc PRIVATE freemo::freemo benchmark::benchmark freemo_project_flags)
+
+# The paper model end to end: generation steps and a training step (bench/run_model_benchmarks.py runs it with the
+# PyTorch peer bench/peer_pytorch_model.py).
+add_executable(bench_model bench_model.cpp)
+target_link_libraries(bench_model PRIVATE freemo::freemo benchmark::benchmark freemo_project_flags)
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
+  target_compile_options(bench_model PRIVATE -Wno-restrict)
+endif()

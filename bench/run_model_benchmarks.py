@@ -1,0 +1,226 @@
+#!/usr/bin/python3
+"""Runs the model benchmarks (bench_model) and their PyTorch peer in the same run, and prints the comparison as a
+markdown table: case, ours (ms), PyTorch (ms), ratio, target, met/missed.
+
+  bench/run_model_benchmarks.py            full run: 5 repetitions of every C++ case; the peer times every case,
+                                           3 calls of each slow one (the PyTorch training step takes minutes)
+  bench/run_model_benchmarks.py --quick    short run: 3 repetitions (C++); the peer skips its Objective cases, does
+                                           no warm-up call of the slow cases and times them once (--no-peer skips it)
+
+bench_model is taken from <build-dir>/bin (default <repo>/build); when it is missing, the script configures and builds
+that one target there. Raw results (Google Benchmark JSON, peer JSON) and the table are written to
+<build-dir>/bench-results/. Only medians are quoted. Times are CPU time per call of the one thread on both sides.
+
+Targets (issue "Benchmarks"): the paper preset at least 8x faster than PyTorch for a generation step at batch 1,
+20x at batch 64, 15x for one training step on 64 + 64 windows (same machine, one thread each).
+"""
+
+import argparse
+import datetime
+import json
+import os
+import platform
+import shutil
+import subprocess
+import sys
+
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+PEER = os.path.join(REPO, "bench", "peer_pytorch_model.py")
+PEER_PYTHON = "/usr/bin/python3"  # Debian's torch is only visible to Debian's interpreter
+
+TARGETS = [  # (case-name prefix or exact name, needed speed-up)
+    ("Generate/trans/B1", 8.0), ("Generate/zero/B1", 8.0),
+    ("Generate/trans/B64", 20.0), ("Generate/zero/B64", 20.0),
+    ("TrainStep/B64+64", 15.0),
+]
+
+
+def log(msg):
+    print(msg, file=sys.stderr, flush=True)
+
+
+def cpu_model():
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown"
+
+
+def load_average():
+    try:
+        return " ".join(f"{v:.2f}" for v in os.getloadavg())
+    except OSError:
+        return "unknown"
+
+
+def ensure_benchmark(build_dir, explicit):
+    if explicit:
+        return explicit
+    exe = os.path.join(build_dir, "bin", "bench_model")
+    if os.path.exists(exe):
+        return exe
+    log(f"building bench_model in {build_dir}")
+    configure = ["cmake", "-S", REPO, "-B", build_dir, "-DCMAKE_BUILD_TYPE=Release", "-DFREEMO_BUILD_BENCHMARKS=ON"]
+    if shutil.which("ninja") and not os.path.exists(os.path.join(build_dir, "CMakeCache.txt")):
+        configure += ["-G", "Ninja"]
+    subprocess.run(configure, check=True, stdout=sys.stderr)
+    subprocess.run(["cmake", "--build", build_dir, "--target", "bench_model", "-j2"], check=True, stdout=sys.stderr)
+    return exe
+
+
+def run_cpp(exe, out_json, repetitions, min_time, bench_filter):
+    cmd = [exe, f"--benchmark_repetitions={repetitions}", "--benchmark_report_aggregates_only=true",
+           f"--benchmark_min_time={min_time}", f"--benchmark_out={out_json}", "--benchmark_out_format=json"]
+    if bench_filter:
+        cmd.append(f"--benchmark_filter={bench_filter}")
+    log("$ " + " ".join(cmd))
+    subprocess.run(cmd, check=True, stdout=sys.stderr)  # the console table goes to stderr, the summary to stdout
+    with open(out_json, encoding="utf-8") as f:
+        return json.load(f)
+
+
+def run_peer(out_json, quick, peer_filter):
+    if not os.path.exists(PEER_PYTHON):
+        log(f"{PEER_PYTHON} not found: skipping the PyTorch peer")
+        return None
+    cmd = [PEER_PYTHON, PEER, "--out", out_json]
+    if quick:
+        # Slow cases (batch-64 generation, training): no warm-up call, one timed call; no Objective cases.
+        cmd += ["--budget", "0.5", "--min-reps", "3", "--slow", "3", "--slow-reps", "1", "--slow-warmup", "0",
+                "--filter", peer_filter or r"^(Generate|TrainStep)"]
+    elif peer_filter:
+        cmd += ["--filter", peer_filter]
+    log("$ " + " ".join(cmd))
+    proc = subprocess.run(cmd, stdout=subprocess.DEVNULL)
+    if proc.returncode != 0:
+        log("the PyTorch peer failed (is torch installed for /usr/bin/python3?): continuing without it")
+        return None
+    with open(out_json, encoding="utf-8") as f:
+        return json.load(f)
+
+
+UNIT_SECONDS = {"ns": 1e-9, "us": 1e-6, "ms": 1e-3, "s": 1.0}
+
+
+def medians(cpp):
+    """{case name: {"time_s", "wall_s", "gflops", "rtf", "repetitions"}} from the median aggregates."""
+    out = {}
+    for b in cpp.get("benchmarks", []):
+        if b.get("run_type") != "aggregate" or b.get("aggregate_name") != "median":
+            continue
+        unit = UNIT_SECONDS[b.get("time_unit", "ns")]
+        out[b["run_name"]] = {"time_s": b["cpu_time"] * unit, "wall_s": b["real_time"] * unit,
+                              "gflops": b.get("GFLOP/s", float("nan")), "rtf": b.get("RTF"),
+                              "repetitions": b.get("repetitions", 0)}
+    return out
+
+
+def fmt_ms(s):
+    return "n/a" if s is None else f"{s * 1e3:.1f}"
+
+
+def table(cpp, peer, quick):
+    med = medians(cpp)
+    peer_cases = (peer or {}).get("cases", {})
+    ctx = cpp.get("context", {})
+    targets = dict(TARGETS)
+    lines = [f"## freemo model benchmarks, paper preset ({'quick' if quick else 'full'} run), one thread, float32", ""]
+    lines.append(f"- date: {ctx.get('date') or datetime.datetime.now().astimezone().isoformat(timespec='minutes')}")
+    lines.append(f"- CPU: {cpu_model()} ({os.cpu_count()} logical CPUs); load average at the start "
+                 f"{ctx.get('load_avg_start', 'unknown')}, at the end {ctx.get('load_avg_end', 'unknown')}")
+    lines.append(f"- {ctx.get('model', 'PaperFreeMo<float>')}; Eigen {ctx.get('eigen_version', '?')}, "
+                 f"SIMD: {ctx.get('eigen_simd', '?')}, Eigen threads {ctx.get('eigen_threads', '?')}")
+    if peer:
+        r = peer.get("reps", {})
+        lines.append(f"- PyTorch peer: torch {peer.get('torch')} (BLAS_INFO={peer.get('blas_info')}, oneDNN "
+                     f"{peer.get('mkldnn_enabled')}), torch.set_num_threads({peer.get('threads')}), "
+                     f"{peer.get('parameters')} parameters; calls per case in the table; cases slower than "
+                     f"{r.get('slow_s')} s: {r.get('slow_warmup', r.get('warmup'))} warm-up, "
+                     f"{r.get('slow_reps')} timed call(s)")
+    else:
+        lines.append("- PyTorch peer: not run")
+    reps = sorted({v["repetitions"] for v in med.values()})
+    lines.append(f"- C++: medians of {'/'.join(map(str, reps))} repetitions; CPU time per call on both sides "
+                 f"(wall time in the JSON files)")
+    lines.append("")
+    lines.append("| case | ours (ms) | GFLOP/s | RTF | PyTorch (ms) | PyTorch calls | ratio | target | |")
+    lines.append("|---|---:|---:|---:|---:|---:|---:|---:|---|")
+    met = missed = 0
+    for name, v in med.items():
+        p = peer_cases.get(name)
+        pt = p["median_s"] if p else None
+        ratio = pt / v["time_s"] if pt else None
+        target = targets.get(name)
+        if target is None:
+            verdict = ""
+        elif ratio is None:
+            verdict = "not measured"
+        elif ratio >= target:
+            verdict = "met"
+            met += 1
+        else:
+            verdict = "**missed**"
+            missed += 1
+        rtf = f"{v['rtf']:.1f}" if v.get("rtf") else ""
+        lines.append(f"| {name} | {fmt_ms(v['time_s'])} | {v['gflops']:.1f} | {rtf} | {fmt_ms(pt)} | "
+                     f"{p['count'] if p else ''} | {f'{ratio:.1f}×' if ratio else 'n/a'} | "
+                     f"{f'≥{target:g}×' if target else ''} | {verdict} |")
+    lines.append("")
+    lines.append(f"targets met: {met}, missed: {missed}")
+    return "\n".join(lines) + "\n"
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--quick", action="store_true", help="short run")
+    parser.add_argument("--no-peer", action="store_true", help="do not run the PyTorch peer")
+    parser.add_argument("--build-dir", default=os.path.join(REPO, "build"), help="build directory (default: build)")
+    parser.add_argument("--bench", default="", help="path of bench_model (default: <build-dir>/bin/bench_model)")
+    parser.add_argument("--repetitions", type=int, default=0, help="repetitions per C++ case (default 5; quick 3)")
+    parser.add_argument("--min-time", type=float, default=0.0,
+                        help="--benchmark_min_time per repetition in seconds (default 0.5; quick 0.1)")
+    parser.add_argument("--filter", default="", help="regular expression selecting cases (C++ and peer)")
+    parser.add_argument("--peer-json", default="", help="reuse this saved peer JSON instead of running the peer")
+    parser.add_argument("--cpp-json", default="", help="reuse this saved bench_model JSON instead of running it")
+    parser.add_argument("--out-dir", default="", help="where results go (default: <build-dir>/bench-results)")
+    args = parser.parse_args()
+
+    repetitions = args.repetitions or (3 if args.quick else 5)
+    min_time = args.min_time or (0.1 if args.quick else 0.5)
+    out_dir = args.out_dir or os.path.join(args.build_dir, "bench-results")
+    os.makedirs(out_dir, exist_ok=True)
+
+    if args.cpp_json:
+        with open(args.cpp_json, encoding="utf-8") as f:
+            cpp = json.load(f)
+    else:
+        load_start = load_average()
+        exe = ensure_benchmark(args.build_dir, args.bench)
+        cpp = run_cpp(exe, os.path.join(out_dir, "bench_model.json"), repetitions, min_time, args.filter)
+        cpp.setdefault("context", {})["load_avg_start"] = load_start
+        cpp["context"]["freemo_run"] = "quick" if args.quick else "full"
+    if args.peer_json:
+        with open(args.peer_json, encoding="utf-8") as f:
+            peer = json.load(f)
+    elif args.no_peer:
+        peer = None
+    else:
+        peer = run_peer(os.path.join(out_dir, "peer_pytorch_model.json"), args.quick, args.filter)
+    if not args.cpp_json:
+        cpp["context"]["load_avg_end"] = load_average()
+        with open(os.path.join(out_dir, "bench_model.json"), "w", encoding="utf-8") as f:
+            json.dump(cpp, f, indent=1)
+
+    md = table(cpp, peer, cpp.get("context", {}).get("freemo_run", "quick" if args.quick else "full") == "quick")
+    with open(os.path.join(out_dir, "model_benchmarks.md"), "w", encoding="utf-8") as f:
+        f.write(md)
+    print(md, end="")
+    log(f"raw results and this table: {out_dir}/")
+
+
+if __name__ == "__main__":
+    main()
