@@ -12,7 +12,8 @@
 //                       -> h0 = tanh(Linear(F -> H)), c0 = Linear(F -> H); decoder input s_new.
 //                       Reconstruction path: code = cat[content, style] of the chunk's own embedding, same layers,
 //                       decoder input = style.
-//   LstmMotionDecoder   f_dec: LSTM(S -> H) fed the same input at every step from (h0, c0); Linear(H -> P) per step
+//   LstmMotionDecoder   f_dec: LSTM(S -> H) fed the same input at every step from (h0, c0) (its input projection
+//                       computed once, nn::LSTM::forward_repeated); Linear(H -> P) per step
 //   StandardNormalPrior z ~ N(0, I) (L dims), the paper's prior (eq. 5)
 //   Audio2Pose          G_r: 3 x [ReflPad(2), Conv1d k7, LeakyReLU(0.2), AvgPool(2, 2)], then [Up x2, ReflPad(3),
 //                       Conv k7, Dropout(0.2), LeakyReLU(0.2)] x 2 and [Up(size = steps), ReflPad(3), Conv k7]
@@ -361,7 +362,7 @@ struct LstmMotionDecoder {
   struct workspace_type {
     typename Rnn::workspace_type rnn;
     nn::NoWorkspace fc;
-    Tensor<T> x, y, proj, g_proj, g_y, g_x;
+    Tensor<T> x, y, proj, g_proj, g_y;  ///< x: the (B, I) input given at every step
   };
 
   static std::string type_name() {
@@ -381,25 +382,20 @@ struct LstmMotionDecoder {
     if (code.input.dimension() != 2 || code.input.shape()[1] != I)
       require_shape(type_name(), "decoder input", code.input, {0, I});
     if (steps == 0) throw value_error(type_name() + ": steps must be positive");
-    const std::size_t B = code.input.shape()[0];
-    ensure_shape(ws.x, {steps, B, I});
-    for (std::size_t t = 0; t < steps; ++t)
-      matrix_at(ws.x.data() + t * B * I, B, I) = as_matrix(code.input);
-    rnn.forward(ctx.child(0), w.at(off[0], 0), ws.x, &code.state, ws.y, nullptr, ws.rnn);
+    ws.x = code.input;  // the same input at every step: its projection is computed once (LSTM::forward_repeated)
+    rnn.forward_repeated(ctx.child(0), w.at(off[0], 0), ws.x, steps, &code.state, ws.y, nullptr, ws.rnn);
     out.forward(ctx.child(1), w.at(off[1], 0), ws.y, ws.proj, ws.fc);
     detail::to_batch_major(ws.proj, motion);
   }
 
   void backward(Weights<T> w, T* grads, const Tensor<T>& g_motion, DecoderCode<T>& g_code, workspace_type& ws) const {
-    const std::size_t steps = ws.x.shape()[0], B = ws.x.shape()[1];
+    const std::size_t steps = ws.y.shape()[0], B = ws.y.shape()[1];
     require_shape(type_name(), "motion gradient", g_motion, {B, P, steps});
     detail::to_time_major(g_motion, ws.g_proj);
     out.backward(w.at(off[1], 0), grads + off[1], ws.y, ws.proj, ws.g_proj, &ws.g_y, ws.fc);
-    rnn.backward(w.at(off[0], 0), grads + off[0], ws.x, ws.y, ws.g_y, nullptr, &ws.g_x, &g_code.state, ws.rnn);
-    ensure_shape(g_code.input, {B, I});
-    auto GI = as_matrix(g_code.input);
-    GI.setZero();
-    for (std::size_t t = 0; t < steps; ++t) GI += matrix_at(ws.g_x.data() + t * B * I, B, I);
+    // d(loss)/d(input) is the sum over the steps, formed inside backward_repeated
+    rnn.backward_repeated(w.at(off[0], 0), grads + off[0], ws.x, ws.y, ws.g_y, nullptr, &g_code.input,
+                          &g_code.state, ws.rnn);
   }
 };
 

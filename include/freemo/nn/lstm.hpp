@@ -39,6 +39,7 @@ struct LSTM {
     bool zero_h0 = true;  ///< h0 was not given: the first step skips its W_hh product
     Tensor<T> dgates;     ///< (T*B, 4H) backward: gradient w.r.t. the gate pre-activations
     Tensor<T> dh, dc;     ///< (B, H) backward: running gradients w.r.t. h_t and c_t
+    Tensor<T> dsum;       ///< (B, 4H) backward_repeated: dgates summed over the steps
     detail::PackedWeight<T> whh;  ///< W_hh packed for the step products (forward: h W_hh^T, backward: dG W_hh)
   };
 
@@ -58,13 +59,83 @@ struct LSTM {
                RecurrentState<T>* final_state, workspace_type& ws) const {
     static const std::string who = type_name();
     const auto [steps, batch] = core::check_input(who, x);
+    prepare(who, steps, batch, initial, y, ws);
+    core::input_projection(w.params, x, ws.gates, 4 * H);  // all four hidden biases are plain sums: fold them all
+    run_steps(w.params, steps, batch, y, final_state, ws);
+  }
+
+  /// The same input x (B, In) at every one of `steps` steps (FreeMo's decoder, official seq_decoder.py feeds the
+  /// one style code at each step): exactly forward() on x repeated `steps` times along time, but the input
+  /// projection x W_ih^T + b is computed once instead of `steps` times. y is (steps, B, H).
+  void forward_repeated(const Context&, Weights<T> w, const Tensor<T>& x, std::size_t steps,
+                        const RecurrentState<T>* initial, Tensor<T>& y, RecurrentState<T>* final_state,
+                        workspace_type& ws) const {
+    static const std::string who = type_name();
+    if (x.dimension() != 2 || x.shape()[1] != In) require_shape(who, "repeated input", x, {0, In});
+    const std::size_t batch = x.shape()[0];
+    prepare(who, steps, batch, initial, y, ws);
+    if (steps > 0) {
+      auto A = as_matrix(ws.gates);
+      const auto rows = static_cast<Eigen::Index>(batch);
+      core::project(w.params, as_matrix(x), A.topRows(rows), 4 * H);  // step 0, then copied to the others
+      for (std::size_t t = 1; t < steps; ++t)
+        A.middleRows(static_cast<Eigen::Index>(t) * rows, rows) = A.topRows(rows);
+    }
+    run_steps(w.params, steps, batch, y, final_state, ws);
+  }
+
+  /// Layer contract: no gradient w.r.t. the final state, none returned for the (zero) initial state.
+  void backward(Weights<T> w, T* grads, const Tensor<T>& x, const Tensor<T>& y, const Tensor<T>& gy, Tensor<T>* gx,
+                workspace_type& ws) const {
+    backward(w, grads, x, y, gy, nullptr, gx, nullptr, ws);
+  }
+
+  /// Backpropagation through time after `forward(x) -> y` with the same workspace. gy always has y's shape (T, B, H)
+  /// (pass zeros when the loss does not read y). `grad_final` is d(loss)/d(h_T, c_T) beyond what gy[T-1] already
+  /// carries (null or empty members: zero). Parameter gradients accumulate into `grads`; `*gx` and `*grad_initial`
+  /// (d(loss)/d(h0, c0)) are written when not null.
+  void backward(Weights<T> w, T* grads, const Tensor<T>& x, const Tensor<T>& y, const Tensor<T>& gy,
+                const RecurrentState<T>* grad_final, Tensor<T>* gx, RecurrentState<T>* grad_initial,
+                workspace_type& ws) const {
+    static const std::string who = type_name();
+    core::check_backward(who, x, y, gy, ws.gates.dimension() == 2 ? ws.gates.shape()[0] : 0);
+    const std::size_t steps = x.shape()[0], batch = x.shape()[1];
+    backprop_steps(who, w.params, steps, batch, gy, grad_final, grad_initial, ws);
+    core::parameter_gradients(w.params, grads, x, y, ws.zero_h0 ? nullptr : ws.h0.data(), ws.dgates, ws.dgates, gx);
+  }
+
+  /// Backpropagation through time after `forward_repeated(x, steps) -> y` with the same workspace; x is the
+  /// (B, In) input given at every step and `*gx` (when not null) receives d(loss)/dx (B, In), the sum over the
+  /// steps. Otherwise as backward(); the weight_ih and input gradients are one product each with the summed
+  /// pre-activation gradient instead of one over all steps.
+  void backward_repeated(Weights<T> w, T* grads, const Tensor<T>& x, const Tensor<T>& y, const Tensor<T>& gy,
+                         const RecurrentState<T>* grad_final, Tensor<T>* gx, RecurrentState<T>* grad_initial,
+                         workspace_type& ws) const {
+    static const std::string who = type_name();
+    if (x.dimension() != 2 || x.shape()[1] != In) require_shape(who, "repeated input", x, {0, In});
+    const std::size_t batch = x.shape()[0];
+    if (y.dimension() != 3 || y.shape()[1] != batch || y.shape()[2] != H)
+      require_shape(who, "output", y, {0, batch, H});
+    const std::size_t steps = y.shape()[0];
+    if (gy.shape() != y.shape()) require_same_shape(who, "output gradient", gy, "output", y);
+    const std::size_t rows = ws.gates.dimension() == 2 ? ws.gates.shape()[0] : 0;
+    if (rows != steps * batch)
+      throw value_error(who + ": backward_repeated needs the workspace of a forward_repeated on this input (output " +
+                        shape_string(y.shape()) + ", workspace holds " + std::to_string(rows) + " time-batch rows)");
+    backprop_steps(who, w.params, steps, batch, gy, grad_final, grad_initial, ws);
+    core::parameter_gradients_repeated(w.params, grads, x, y, ws.zero_h0 ? nullptr : ws.h0.data(), ws.dgates,
+                                       ws.dsum, gx);
+  }
+
+ private:
+  // Sizes the outputs and the workspace and stores the initial state.
+  static void prepare(const std::string& who, std::size_t steps, std::size_t batch, const RecurrentState<T>* initial,
+                      Tensor<T>& y, workspace_type& ws) {
     if (initial) {
       core::check_state(who, "initial h", initial->h, batch);
       core::check_state(who, "initial c", initial->c, batch);
     }
     const auto B = static_cast<Eigen::Index>(batch);
-    const auto nH = static_cast<Eigen::Index>(H);
-    const T* p = w.params;
     detail::ensure_dims(y, std::array<std::size_t, 3>{steps, batch, H});
     detail::ensure_dims(ws.gates, std::array<std::size_t, 2>{steps * batch, 4 * H});
     detail::ensure_dims(ws.cell, std::array<std::size_t, 2>{(steps + 1) * batch, H});
@@ -81,8 +152,15 @@ struct LSTM {
       C.topRows(B) = as_matrix(initial->c);
     else
       C.topRows(B).setZero();
+  }
 
-    core::input_projection(p, x, ws.gates, 4 * H);  // all four hidden biases are plain sums: fold them all
+  // The time loop after the input projection is in ws.gates.
+  static void run_steps(const T* p, std::size_t steps, std::size_t batch, Tensor<T>& y,
+                        RecurrentState<T>* final_state, workspace_type& ws) {
+    const auto B = static_cast<Eigen::Index>(batch);
+    const auto nH = static_cast<Eigen::Index>(H);
+    auto H0 = as_matrix(ws.h0);
+    auto C = as_matrix(ws.cell);
     auto A = as_matrix(ws.gates);
     auto Y = as_matrix(y);
     auto TC = as_matrix(ws.tanh_cell);
@@ -123,27 +201,14 @@ struct LSTM {
     }
   }
 
-  /// Layer contract: no gradient w.r.t. the final state, none returned for the (zero) initial state.
-  void backward(Weights<T> w, T* grads, const Tensor<T>& x, const Tensor<T>& y, const Tensor<T>& gy, Tensor<T>* gx,
-                workspace_type& ws) const {
-    backward(w, grads, x, y, gy, nullptr, gx, nullptr, ws);
-  }
-
-  /// Backpropagation through time after `forward(x) -> y` with the same workspace. gy always has y's shape (T, B, H)
-  /// (pass zeros when the loss does not read y). `grad_final` is d(loss)/d(h_T, c_T) beyond what gy[T-1] already
-  /// carries (null or empty members: zero). Parameter gradients accumulate into `grads`; `*gx` and `*grad_initial`
-  /// (d(loss)/d(h0, c0)) are written when not null.
-  void backward(Weights<T> w, T* grads, const Tensor<T>& x, const Tensor<T>& y, const Tensor<T>& gy,
-                const RecurrentState<T>* grad_final, Tensor<T>* gx, RecurrentState<T>* grad_initial,
-                workspace_type& ws) const {
-    static const std::string who = type_name();
-    core::check_backward(who, x, y, gy, ws.gates.dimension() == 2 ? ws.gates.shape()[0] : 0);
-    const std::size_t steps = x.shape()[0], batch = x.shape()[1];
+  // The backward time loop: ws.dgates (T*B, 4H) and, with grad_initial, d(loss)/d(h0, c0).
+  static void backprop_steps(const std::string& who, const T* p, std::size_t steps, std::size_t batch,
+                             const Tensor<T>& gy, const RecurrentState<T>* grad_final,
+                             RecurrentState<T>* grad_initial, workspace_type& ws) {
     if (grad_final) {
       core::check_state(who, "final h gradient", grad_final->h, batch);
       core::check_state(who, "final c gradient", grad_final->c, batch);
     }
-    const T* p = w.params;
     detail::ensure_dims(ws.dgates, std::array<std::size_t, 2>{steps * batch, 4 * H});
     detail::ensure_dims(ws.dh, std::array<std::size_t, 2>{batch, H});
     detail::ensure_dims(ws.dc, std::array<std::size_t, 2>{batch, H});
@@ -202,7 +267,6 @@ struct LSTM {
       as_matrix(grad_initial->h) = DH;
       as_matrix(grad_initial->c) = DC;
     }
-    core::parameter_gradients(p, grads, x, y, ws.zero_h0 ? nullptr : ws.h0.data(), ws.dgates, ws.dgates, gx);
   }
 };
 

@@ -161,10 +161,14 @@ struct RecurrentCore {
   }
 
   /// gates (T*B, G*H) = X W_ih^T + b_ih + b_hh[0 : folded) (the hidden biases that are plain sums in the equations).
-  /// The biases are written first and the product accumulated onto them: `A = X W^T` would make Eigen zero A first.
   static void input_projection(const T* p, const Tensor<T>& x, Tensor<T>& gates, std::size_t folded) {
-    auto X = as_matrix(x);
-    auto A = as_matrix(gates);
+    project(p, as_matrix(x), as_matrix(gates), folded);
+  }
+
+  /// A (R, G*H) = X (R, In) W_ih^T + b_ih + b_hh[0 : folded), for any row-major matrix expressions X and A.
+  /// The biases are written first and the product accumulated onto them: `A = X W^T` would make Eigen zero A first.
+  template <class XM, class AM>
+  static void project(const T* p, const XM& X, AM&& A, std::size_t folded) {
     if (A.rows() == 0) return;
     const auto bih = vector_at(p + bias_ih_offset, gate_width);
     const auto bhh = vector_at(p + bias_hh_offset, gate_width);
@@ -203,6 +207,40 @@ struct RecurrentCore {
     if (gx) {
       ensure_dims(*gx, std::array<std::size_t, 3>{x.shape()[0], x.shape()[1], In});
       as_matrix(*gx).noalias() = DI * weight_ih(p);
+    }
+  }
+
+  /// parameter_gradients for an input x (B, In) repeated at every step (LSTM::forward_repeated): the weight_ih and
+  /// input gradients use dsum (B, G*H) = the sum over the steps of d (T*B, G*H) (d_ih = d_hh = d, the LSTM case);
+  /// gx (B, In) is written when not null.
+  static void parameter_gradients_repeated(const T* p, T* grads, const Tensor<T>& x, const Tensor<T>& y,
+                                           const T* h0, const Tensor<T>& d, Tensor<T>& dsum, Tensor<T>* gx) {
+    const auto D = as_matrix(d);
+    const auto rows = D.rows();
+    const auto batch = static_cast<Eigen::Index>(x.shape()[0]);
+    ensure_dims(dsum, std::array<std::size_t, 2>{x.shape()[0], gate_width});
+    auto DS = as_matrix(dsum);
+    if (rows > 0) DS = D.topRows(batch);
+    else DS.setZero();
+    for (Eigen::Index r0 = batch; r0 < rows; r0 += batch) DS += D.middleRows(r0, batch);
+    const auto X = as_matrix(x);
+    matrix_at(grads + weight_ih_offset, gate_width, In).noalias() += DS.transpose() * X;
+    auto gWhh = matrix_at(grads + weight_hh_offset, gate_width, H);
+    if (rows > batch) {
+      const auto Y = as_matrix(y);
+      gWhh.noalias() += D.bottomRows(rows - batch).transpose() * Y.topRows(rows - batch);
+    }
+    if (h0 && rows > 0)
+      gWhh.noalias() += D.topRows(batch).transpose() * matrix_at(h0, static_cast<std::size_t>(batch), H);
+    auto gbih = vector_at(grads + bias_ih_offset, gate_width);
+    auto gbhh = vector_at(grads + bias_hh_offset, gate_width);
+    for (Eigen::Index r = 0; r < batch; ++r) {
+      gbih += DS.row(r).transpose();
+      gbhh += DS.row(r).transpose();
+    }
+    if (gx) {
+      ensure_dims(*gx, std::array<std::size_t, 2>{x.shape()[0], In});
+      as_matrix(*gx).noalias() = DS * weight_ih(p);
     }
   }
 };
