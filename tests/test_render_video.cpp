@@ -74,6 +74,14 @@ Layout fixture_layout(std::size_t frames = 0, int w = 240, int h = 270) {
   return Layout(select_panels(set, {0, 1}).panels, o);
 }
 
+/// Options without captions: Cairo's text goes through fontconfig, whose process-lifetime allocations the sanitizer
+/// build would report (the CLI tests, which draw captions, suppress exactly those; see render.tests.cmake).
+VideoOptions no_text() {
+  VideoOptions o;
+  o.frame.captions = false;
+  return o;
+}
+
 const fs::path speech = test::source_dir() / "tests/fixtures/audio/speech_a.wav";  // 44225 samples at 16 kHz, 2.764 s
 
 }  // namespace
@@ -82,7 +90,7 @@ TEST_CASE("MP4 with the speech: 69 frames, 2.76 s, the sound cut to the motion")
   TempDir tmp;
   const Layout layout = fixture_layout();
   REQUIRE(layout.frames() == 69);
-  VideoOptions o;
+  VideoOptions o = no_text();
   o.audio = speech;
   std::size_t calls = 0;
   const VideoReport r = render_video(layout, tmp.path / "v.mp4", o, [&](std::size_t d, std::size_t t) {
@@ -117,7 +125,7 @@ TEST_CASE("MP4 with the speech: 69 frames, 2.76 s, the sound cut to the motion")
 
 TEST_CASE("the sound follows the motion's length: padded with silence when shorter, cut when longer") {
   TempDir tmp;
-  VideoOptions o;
+  VideoOptions o = no_text();
   o.audio = speech;
   for (std::size_t frames : {std::size_t(20), std::size_t(100)}) {  // 0.8 s and 4.0 s against 2.764 s of speech
     const Layout layout = fixture_layout(frames, 64, 64);
@@ -134,7 +142,7 @@ TEST_CASE("the sound follows the motion's length: padded with silence when short
 TEST_CASE("pixel test on a decoded video frame: it is the Cairo frame, up to H.264's loss") {
   TempDir tmp;
   const Layout layout = fixture_layout();
-  VideoOptions o;
+  VideoOptions o = no_text();
   o.crf = 12;
   render_video(layout, tmp.path / "p.mp4", o);
   // Frame 40 back out of the file as raw RGB.
@@ -172,7 +180,7 @@ TEST_CASE("pixel test on a decoded video frame: it is the Cairo frame, up to H.2
 TEST_CASE("GIF: every frame, the motion's duration, no sound") {
   TempDir tmp;
   const Layout layout = fixture_layout(0, 120, 136);
-  VideoOptions o;
+  VideoOptions o = no_text();
   o.format = VideoFormat::gif;
   o.audio = speech;  // ignored: GIF holds no sound
   const VideoReport r = render_video(layout, tmp.path / "g.gif", o);
@@ -188,13 +196,13 @@ TEST_CASE("GIF: every frame, the motion's duration, no sound") {
 TEST_CASE("errors: missing ffmpeg, unreadable sound, ffmpeg failing; no output and no temporary file left") {
   TempDir tmp;
   const Layout layout = fixture_layout(5, 32, 32);
-  VideoOptions o;
+  VideoOptions o = no_text();
   o.ffmpeg = "freemo-no-such-ffmpeg";
   CHECK_THROWS_WITH_AS(render_video(layout, tmp.path / "x.mp4", o),
                        "'freemo-no-such-ffmpeg' was not found on PATH: video output needs ffmpeg (Debian package "
                        "ffmpeg)",
                        io_error);
-  o = {};
+  o = no_text();
   o.audio = tmp.path / "none.wav";
   CHECK_THROWS_AS(render_video(layout, tmp.path / "x.mp4", o), io_error);
   // A file that is not sound: ffmpeg fails, its message is in the error.
@@ -212,7 +220,7 @@ TEST_CASE("errors: missing ffmpeg, unreadable sound, ffmpeg failing; no output a
   int left = 0;
   for (const auto& e : fs::directory_iterator(tmp.path)) left += e.path().filename() != "junk.wav";
   CHECK(left == 0);
-  o = {};
+  o = no_text();
   o.crf = 60;
   CHECK_THROWS_AS(render_video(layout, tmp.path / "x.mp4", o), value_error);
 }

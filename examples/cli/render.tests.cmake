@@ -56,6 +56,11 @@ _freemo_render_error(compare_shape "--compare motion is 10 frames x 54 points x 
 _freemo_render_error(missing_audio "cannot read audio '[^\n]*nope.wav': no such file"
                      ${_fx}/wave.npy --audio ${_out}/nope.wav -o ${_out}/x.mp4)
 _freemo_render_error(bad_size "--size '480x': expected WIDTHxHEIGHT" ${_fx}/wave.npy --size 480x -o ${_out}/x.mp4)
+# Under the sanitizer build, fontconfig's process-lifetime allocations (reached through the captions' text) are not
+# leaks of ours: suppress those, and only those, for the tests that draw frames.
+set_tests_properties(cli.render.mp4 cli.render.compare_gif PROPERTIES
+                     ENVIRONMENT "LSAN_OPTIONS=suppressions=${_fx}/lsan-fontconfig.supp:print_suppressions=0")
+
 # Without ffmpeg on PATH (an empty PATH folder): a clear error, not a crash.
 set(_nopath ${_out}/empty-path)
 file(MAKE_DIRECTORY ${_nopath})
