@@ -28,6 +28,7 @@ find_package(SndFile REQUIRED)
 find_package(Soxr REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(Threads REQUIRED)
+find_package(Cairo)  # optional: only freemo/render/cairo_frame.hpp and video.hpp (video and GIF output) need it
 
 # ---- the kit: one INTERFACE target ------------------------------------------------------------
 add_library(freemo INTERFACE)
@@ -40,6 +41,17 @@ target_link_libraries(freemo INTERFACE Eigen3::Eigen xtensor FFTW3::fftw3f FFTW3
                       nlohmann_json::nlohmann_json Threads::Threads)
 
 install(TARGETS freemo EXPORT freemoTargets)
+
+# freemo::render: the kit plus Cairo, for the renderer's video frames (freemo/render/cairo_frame.hpp, video.hpp).
+if(Cairo_FOUND)
+  add_library(freemo_render INTERFACE)
+  add_library(freemo::render ALIAS freemo_render)
+  set_target_properties(freemo_render PROPERTIES EXPORT_NAME render)
+  target_link_libraries(freemo_render INTERFACE freemo Cairo::cairo)
+  target_compile_definitions(freemo_render INTERFACE FREEMO_RENDER_WITH_CAIRO=1)
+  install(TARGETS freemo_render EXPORT freemoTargets)
+endif()
+set(FREEMO_WITH_CAIRO ${Cairo_FOUND})
 install(DIRECTORY include/freemo DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 set(FREEMO_CMAKE_DIR ${CMAKE_INSTALL_DATADIR}/cmake/freemo)
 install(EXPORT freemoTargets NAMESPACE freemo:: DESTINATION ${FREEMO_CMAKE_DIR})
@@ -53,7 +65,7 @@ write_basic_package_version_file("${PROJECT_BINARY_DIR}/freemoConfigVersion.cmak
   VERSION ${PROJECT_VERSION} COMPATIBILITY SameMinorVersion)
 set(CMAKE_SIZEOF_VOID_P ${FREEMO_SIZEOF_VOID_P})
 install(FILES "${PROJECT_BINARY_DIR}/freemoConfig.cmake" "${PROJECT_BINARY_DIR}/freemoConfigVersion.cmake"
-              cmake/FindFFTW3.cmake cmake/FindSndFile.cmake cmake/FindSoxr.cmake DESTINATION ${FREEMO_CMAKE_DIR})
+              cmake/FindFFTW3.cmake cmake/FindSndFile.cmake cmake/FindSoxr.cmake cmake/FindCairo.cmake DESTINATION ${FREEMO_CMAKE_DIR})
 
 # ---- the project's own programs ---------------------------------------------------------------
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY "${PROJECT_BINARY_DIR}/bin")

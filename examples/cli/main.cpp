@@ -1,6 +1,6 @@
 // bin/freemo: the kit's command-line program. Each subcommand lives in its own cli/cmd_<name>.hpp, which defines
-// `freemo::cli::add_<name>(CLI::App&)`; the build finds them all (examples/CMakeLists.txt writes
-// cli_commands.gen.hpp), so a new subcommand is one new header. Errors print one line and exit 1.
+// `freemo::cli::add_<name>(CLI::App&)`; the build finds them all and compiles each in a translation unit of its own
+// (examples/CMakeLists.txt), so a new subcommand is one new header. Errors print one line and exit 1.
 #include <CLI/CLI.hpp>
 #include <exception>
 #include <iostream>

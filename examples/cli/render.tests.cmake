@@ -1,18 +1,15 @@
-# `freemo render`: links Cairo into bin/freemo (video output) and into the render test programs, then tests the
+# `freemo render`: links the render test programs with freemo::render (the kit plus Cairo), then tests the
 # subcommand on the project's own synthetic fixtures (tests/fixtures/render, tests/fixtures/audio) and its one-line
 # errors. ffmpeg/ffprobe/chromium are found by the tests themselves: missing ones fail the tests, never skip them.
-find_package(Cairo REQUIRED)
-target_link_libraries(${FREEMO_CLI} PRIVATE Cairo::cairo)
-target_compile_definitions(${FREEMO_CLI} PRIVATE FREEMO_RENDER_WITH_CAIRO=1)
+if(NOT TARGET freemo::render)
+  message(FATAL_ERROR "freemo render's tests need Cairo (Debian: libcairo2-dev; install-deps.sh installs it)")
+endif()
 # The test programs tests/test_render*.cpp are made later (tests/ comes after examples/): link them at the end of the
 # top-level directory.
 function(_freemo_link_render_tests)
   foreach(_t test_render test_render_video test_render_page)
     if(TARGET ${_t})
-      # (Cairo::cairo is scoped to this folder; the cached paths it was made from are seen everywhere.)
-      target_link_libraries(${_t} PRIVATE ${Cairo_LIBRARY})
-      target_include_directories(${_t} PRIVATE ${Cairo_INCLUDE_DIR})
-      target_compile_definitions(${_t} PRIVATE FREEMO_RENDER_WITH_CAIRO=1)
+      target_link_libraries(${_t} PRIVATE freemo::render)
     endif()
   endforeach()
 endfunction()
