@@ -224,8 +224,8 @@ TEST_CASE("bad configurations are refused with a reason") {
   Parameters<TinyFreeMo> model(TinyFreeMo{}, 3);
   TrainOptions o = tiny_options(1);
   o.batch = 64;  // more than the fixture's 11 windows of each label
-  CHECK_THROWS_WITH_AS(Trainer<TinyFreeMo>(model, data(), o), doctest::Contains("a step needs 64 of each"),
-                       value_error);
+  Trainer<TinyFreeMo> big(model, data(), o);  // explicit batches of any size still work; planned steps do not
+  CHECK_THROWS_WITH_AS(big.step(), doctest::Contains("a step needs 64 of each"), value_error);
   o = tiny_options(0);
   CHECK_THROWS_AS(Trainer<TinyFreeMo>(model, data(), o), value_error);
   io::Checkpoint empty;

@@ -4,7 +4,8 @@
 // paper-era decay x0.95 every 10k steps).
 //
 // Threads: each mode's batch is cut into `shards` row ranges (default: ceil(threads / 2), so one and two threads run
-// the same shards). Every shard's forward runs on its own thread with its own workspace; the loss of each mode is
+// the same shards). The shards of both modes' batches run in parallel (two threads: the c = 1 batch on one, the
+// c = 0 batch on the other), each forward and backward with its own workspace; the loss of each mode is
 // computed once over the whole batch (so the masked mean, the KL gate and the norms are exactly the full batch's);
 // every shard's backward writes its own gradient buffer, and the buffers are added in a fixed order. The result is
 // bitwise the same for the same seed, data and shard count, whatever the thread count or the scheduling.
@@ -25,6 +26,8 @@
 #include <optional>
 #include <string>
 #include <thread>
+#include <tuple>
+#include <utility>
 #include <vector>
 
 #include "freemo/core/error.hpp"
@@ -105,17 +108,19 @@ Tensor<T> rows(const Tensor<T>& x, std::size_t a, std::size_t b) {
 }
 
 /// The concatenation along the first axis of parts[i].*member.
+/// The concatenation along the first axis of parts[i].*member, i < count.
 template <class T, class Part, class Member>
-Tensor<T> concat(const std::vector<Part>& parts, Member member) {
+Tensor<T> concat(const std::vector<Part>& parts, Member member, std::size_t count) {
   const Tensor<T>& first = parts[0].*member;
   if (first.dimension() == 0 || first.size() == 0) return Tensor<T>();
   Shape s = shape_of(first);
   std::size_t n = 0;
-  for (const auto& p : parts) n += (p.*member).shape()[0];
+  for (std::size_t i = 0; i < count; ++i) n += (parts[i].*member).shape()[0];
   s[0] = n;
   Tensor<T> out = Tensor<T>::from_shape(s);
   T* dst = out.data();
-  for (const auto& p : parts) dst = std::copy((p.*member).data(), (p.*member).data() + (p.*member).size(), dst);
+  for (std::size_t i = 0; i < count; ++i)
+    dst = std::copy((parts[i].*member).data(), (parts[i].*member).data() + (parts[i].*member).size(), dst);
   return out;
 }
 
@@ -198,13 +203,9 @@ class Trainer {
       throw shape_error("Trainer: the dataset's audio features have " + std::to_string(data_.feature_coefficients()) +
                         " coefficients, the model takes " + std::to_string(Net::audio_dim) +
                         " (pick the model's feature preset)");
-    const std::size_t nt = data_.windows(motion::Split::train, 1).size(),
-                      nz = data_.windows(motion::Split::train, 0).size();
-    if (nt < opt_.batch || nz < opt_.batch)
-      throw value_error("Trainer: the training split has " + std::to_string(nt) + " c=1 and " + std::to_string(nz) +
-                        " c=0 windows; a step needs " + std::to_string(opt_.batch) + " of each (lower the batch size "
-                        "or add data)");
-    steps_per_epoch_ = std::min(nt, nz) / opt_.batch;
+    steps_per_epoch_ = std::min(data_.windows(motion::Split::train, 1).size(),
+                                data_.windows(motion::Split::train, 0).size()) /
+                       opt_.batch;
     const std::size_t S = opt_.shard_count();
     for (auto* m : {&mode_[0], &mode_[1]}) {
       m->ws.resize(S);
@@ -221,8 +222,16 @@ class Trainer {
   [[nodiscard]] double lr() const { return adam_.lr(); }
   [[nodiscard]] const optim::Adam<T>& optimizer() const { return adam_; }
 
-  /// The next step of the run: the batches of step `steps_done()` of its epoch plan.
+  /// The next step of the run: the batches of step `steps_done()` of its epoch plan (value_error when the training
+  /// split lacks `batch` windows of either label).
   StepReport step() {
+    if (steps_per_epoch_ == 0) {
+      const std::size_t nt = data_.windows(motion::Split::train, 1).size(),
+                        nz = data_.windows(motion::Split::train, 0).size();
+      throw value_error("Trainer: the training split has " + std::to_string(nt) + " c=1 and " + std::to_string(nz) +
+                        " c=0 windows; a step needs " + std::to_string(opt_.batch) + " of each (lower the batch size "
+                        "or add data)");
+    }
     const std::uint64_t k = step_;
     const std::uint64_t epoch = k / steps_per_epoch_;
     if (!plan_ || plan_epoch_ != epoch) {
@@ -242,8 +251,7 @@ class Trainer {
     const std::uint64_t k = step_;
     StepReport r;
     r.lr = adam_.lr();
-    r.trans = run_mode(Mode::trans, trans, k, k + 1, true);
-    r.zero = run_mode(Mode::zero, zero, k, k + 1, true);
+    std::tie(r.trans, r.zero) = run_both(trans, zero, k, k + 1, true);
     r.total = r.trans.total + r.zero.total;
     if (!train_detail::finite_terms(r.trans) || !train_detail::finite_terms(r.zero))
       throw non_finite_error("training step " + std::to_string(k + 1) + ": the loss is not finite (c=1: " +
@@ -281,8 +289,9 @@ class Trainer {
     for (std::size_t j = 0; j < n; ++j) {
       data_.fill(plan.trans_batch(j), bt);
       data_.fill(plan.zero_batch(j), bz);
-      lt.push_back(run_mode(Mode::trans, bt, 0x56414c00ULL + j, step_ + 1, false));
-      lz.push_back(run_mode(Mode::zero, bz, 0x56414c00ULL + j, step_ + 1, false));
+      const auto [t, z] = run_both(bt, bz, 0x56414c00ULL + j, step_ + 1, false);
+      lt.push_back(t);
+      lz.push_back(z);
     }
     ValidationReport v;
     v.step = step_;
@@ -330,83 +339,110 @@ class Trainer {
     std::vector<AlignedVector<T>> grads;
     std::vector<LossGradients<T>> g;
     std::size_t used = 0;  ///< shards whose gradient buffers the last backward filled
+    std::size_t shards = 0, batch = 0;
+    Window<T> whole;
+    [[nodiscard]] std::size_t first(std::size_t s) const { return batch * s / shards; }
   };
 
-  /// Forward (all shards), loss (whole batch) and, when `backward`, backward (all shards) of one mode's batch.
-  LossTerms run_mode(Mode mode, const motion::Batch<T>& batch, std::uint64_t k, std::uint64_t loss_step,
-                     bool backward) {
+  /// Cuts one mode's batch into its shards (and draws the trans batch's noise for step key k).
+  void prepare(Mode mode, const motion::Batch<T>& batch, std::uint64_t k) {
     ModeState& m = mode_[mode == Mode::trans ? 0 : 1];
     const std::size_t B = batch.size();
     if (B == 0) throw value_error("Trainer: an empty batch");
     const std::size_t S = std::min(opt_.shard_count(), B);
-    const std::uint64_t mode_id = mode == Mode::trans ? 1 : 0;
-    Window<T> whole;
+    m.shards = S;
+    m.batch = B;
+    Window<T>& whole = m.whole;
     whole.history = batch.pre_poses;
     whole.future = batch.poses;
     whole.confidence = batch.conf;
     whole.audio = batch.audio;
+    whole.noise = Tensor<T>();
     if (mode == Mode::trans) {
       Rng rng(train_detail::derive(opt_.seed, k, 0x4e4f4953ULL /* "NOIS" */));
       whole.noise = nn::standard_normal<T>({B, Net::latent_dim}, rng);
     }
-    if (m.ws.size() < S) {
-      m.ws.resize(S), m.out.resize(S), m.in.resize(S), m.grads.resize(S), m.g.resize(S);
-    }
-    auto first = [&](std::size_t s) { return B * s / S; };
+    if (m.ws.size() < S) m.ws.resize(S), m.out.resize(S), m.in.resize(S), m.grads.resize(S), m.g.resize(S);
     for (std::size_t s = 0; s < S; ++s) {
       Window<T>& w = m.in[s];
       if (S == 1) {
         w = whole;
         continue;
       }
-      const std::size_t a = first(s), b = first(s + 1);
+      const std::size_t a = m.first(s), b = m.first(s + 1);
       w.history = train_detail::rows(whole.history, a, b);
       w.future = train_detail::rows(whole.future, a, b);
       w.confidence = train_detail::rows(whole.confidence, a, b);
       w.audio = train_detail::rows(whole.audio, a, b);
       w.noise = train_detail::rows(whole.noise, a, b);
     }
+  }
+
+  /// Both modes' batches: forward (every shard of both modes in parallel), the loss of each mode over its whole
+  /// batch, and, when `backward`, the backward of every shard in parallel. Returns {trans, zero} terms.
+  std::pair<LossTerms, LossTerms> run_both(const motion::Batch<T>& trans, const motion::Batch<T>& zero,
+                                           std::uint64_t k, std::uint64_t loss_step, bool backward) {
+    prepare(Mode::trans, trans, k);
+    prepare(Mode::zero, zero, k);
     const Net& net = model_.net();
     const Weights<T> wts = model_.weights();
-    train_detail::parallel_for(S, opt_.threads, [&](std::size_t s) {
-      const Context ctx{backward && opt_.dropout, train_detail::derive(opt_.seed, k, 0x44524f50ULL /* "DROP" */ + 2 * s + mode_id)};
+    const std::size_t St = mode_[0].shards, tasks = St + mode_[1].shards;
+    auto task = [&](std::size_t i) { return i < St ? std::pair<std::size_t, std::size_t>{0, i}
+                                                   : std::pair<std::size_t, std::size_t>{1, i - St}; };
+    train_detail::parallel_for(tasks, opt_.threads, [&](std::size_t i) {
+      const auto [mi, s] = task(i);
+      ModeState& m = mode_[mi];
+      const Mode mode = mi == 0 ? Mode::trans : Mode::zero;
+      const Context ctx{backward && opt_.dropout,
+                        train_detail::derive(opt_.seed, k, 0x44524f50ULL /* "DROP" */ + 2 * s + (mi == 0 ? 1 : 0))};
       net.forward_pass(ctx, wts, mode, m.in[s], m.out[s], m.ws[s]);
     });
-    LossGradients<T> g;
-    LossTerms L;
-    if (S == 1) {
-      L = Net::loss(mode, whole, m.out[0], opt_.loss, loss_step, backward ? &g : nullptr);
-    } else {
-      Outputs<T> all;
-      all.prediction = train_detail::concat<T>(m.out, &Outputs<T>::prediction);
-      all.rhythm = train_detail::concat<T>(m.out, &Outputs<T>::rhythm);
-      all.mu = train_detail::concat<T>(m.out, &Outputs<T>::mu);
-      all.logvar = train_detail::concat<T>(m.out, &Outputs<T>::logvar);
-      all.recon_history = train_detail::concat<T>(m.out, &Outputs<T>::recon_history);
-      all.recon_future = train_detail::concat<T>(m.out, &Outputs<T>::recon_future);
-      L = Net::loss(mode, whole, all, opt_.loss, loss_step, backward ? &g : nullptr);
-    }
-    if (!backward || !train_detail::finite_terms(L)) return L;
-    for (std::size_t s = 0; s < S; ++s) {
-      if (S == 1) {
-        m.g[0] = std::move(g);
-        break;
+    LossTerms L[2];
+    bool finite = true;
+    for (std::size_t mi = 0; mi < 2; ++mi) {
+      ModeState& m = mode_[mi];
+      const Mode mode = mi == 0 ? Mode::trans : Mode::zero;
+      LossGradients<T> g;
+      if (m.shards == 1) {
+        L[mi] = Net::loss(mode, m.whole, m.out[0], opt_.loss, loss_step, backward ? &g : nullptr);
+      } else {
+        Outputs<T> all;
+        all.prediction = train_detail::concat<T>(m.out, &Outputs<T>::prediction, m.shards);
+        all.rhythm = train_detail::concat<T>(m.out, &Outputs<T>::rhythm, m.shards);
+        all.mu = train_detail::concat<T>(m.out, &Outputs<T>::mu, m.shards);
+        all.logvar = train_detail::concat<T>(m.out, &Outputs<T>::logvar, m.shards);
+        all.recon_history = train_detail::concat<T>(m.out, &Outputs<T>::recon_history, m.shards);
+        all.recon_future = train_detail::concat<T>(m.out, &Outputs<T>::recon_future, m.shards);
+        L[mi] = Net::loss(mode, m.whole, all, opt_.loss, loss_step, backward ? &g : nullptr);
       }
-      const std::size_t a = first(s), b = first(s + 1);
-      m.g[s].prediction = train_detail::rows(g.prediction, a, b);
-      m.g[s].rhythm = train_detail::rows(g.rhythm, a, b);
-      m.g[s].mu = train_detail::rows(g.mu, a, b);
-      m.g[s].logvar = train_detail::rows(g.logvar, a, b);
-      m.g[s].recon_history = train_detail::rows(g.recon_history, a, b);
-      m.g[s].recon_future = train_detail::rows(g.recon_future, a, b);
+      finite = finite && train_detail::finite_terms(L[mi]);
+      if (!backward) continue;
+      if (m.shards == 1) {
+        m.g[0] = std::move(g);
+        continue;
+      }
+      for (std::size_t s = 0; s < m.shards; ++s) {
+        const std::size_t a = m.first(s), b = m.first(s + 1);
+        m.g[s].prediction = train_detail::rows(g.prediction, a, b);
+        m.g[s].rhythm = train_detail::rows(g.rhythm, a, b);
+        m.g[s].mu = train_detail::rows(g.mu, a, b);
+        m.g[s].logvar = train_detail::rows(g.logvar, a, b);
+        m.g[s].recon_history = train_detail::rows(g.recon_history, a, b);
+        m.g[s].recon_future = train_detail::rows(g.recon_future, a, b);
+      }
     }
-    train_detail::parallel_for(S, opt_.threads, [&](std::size_t s) {
-      AlignedVector<T>& buf = m.grads[s];
-      buf.assign(Net::parameter_count, T(0));
-      net.backward_pass(wts, mode, m.in[s], m.out[s], m.g[s], buf.data(), m.ws[s]);
-    });
-    m.used = S;
-    return L;
+    if (backward && finite) {
+      train_detail::parallel_for(tasks, opt_.threads, [&](std::size_t i) {
+        const auto [mi, s] = task(i);
+        ModeState& m = mode_[mi];
+        AlignedVector<T>& buf = m.grads[s];
+        buf.assign(Net::parameter_count, T(0));
+        net.backward_pass(wts, mi == 0 ? Mode::trans : Mode::zero, m.in[s], m.out[s], m.g[s], buf.data(), m.ws[s]);
+      });
+      mode_[0].used = mode_[0].shards;
+      mode_[1].used = mode_[1].shards;
+    }
+    return {L[0], L[1]};
   }
 
   /// model gradients = sum of the shard buffers, c = 1 shards first, each in shard order (a fixed order).
