@@ -6,6 +6,7 @@
 // MODEL then holds the last good checkpoint. `--log F.csv` writes every step's loss terms (and validations).
 #pragma once
 
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -33,7 +34,9 @@ struct Settings {
   std::uint64_t steps = 50000, seed = 1, validate_every = 500, checkpoint_every = 1000;
   std::size_t batch = 64, threads = 0, shards = 0, stride = 1;
   double lr = 1e-4;
+  double label_scale = 0;  ///< > 0: auto_label's length and speed thresholds times this, for every clip
   bool resume = false, no_progress = false, slim = false;
+  bool no_rhythm_loss = false, no_reg_loss = false;  ///< ablations (paper Table 5): L_r / L_reg weight 0
   CLI::App* cmd = nullptr;
 };
 
@@ -46,10 +49,15 @@ inline std::string num(double v) {
 
 /// The options a run is defined by, as metadata (a resumed run must use the same).
 inline std::map<std::string, std::string> run_metadata(const Settings& s, std::size_t shards) {
-  return {{"train.manifest", s.manifest},  {"train.seed", std::to_string(s.seed)},
+  std::map<std::string, std::string> m{{"train.manifest", s.manifest},  {"train.seed", std::to_string(s.seed)},
           {"train.batch", std::to_string(s.batch)}, {"train.shards", std::to_string(shards)},
           {"train.lr", num(s.lr)},        {"train.losses", s.losses},
           {"train.stride", std::to_string(s.stride)}, {"train.speaker", s.speaker}};
+  // The ablations and the label scale, only when used (files of runs without them stay as they were).
+  if (s.no_rhythm_loss) m["train.no_rhythm_loss"] = "1";
+  if (s.no_reg_loss) m["train.no_reg_loss"] = "1";
+  if (s.label_scale > 0) m["train.label_scale"] = num(s.label_scale);
+  return m;
 }
 
 /// Resuming: the checkpoint's run options replace the defaults; one given on the command line must agree.
@@ -75,6 +83,22 @@ inline void adopt_run_options(Settings& s, const std::map<std::string, std::stri
   take("train.stride", "--stride", s.stride, size);
   take("train.speaker", "--speaker", s.speaker, str);
   take("train.manifest", "--manifest", s.manifest, str);
+  // The ablation switches (absent from files of runs without them: off).
+  auto flag = [&](const char* key, const char* option, bool& field) {
+    auto it = meta.find(key);
+    const bool stored = it != meta.end() && it->second == "1";
+    if (s.cmd->count(option) && field != stored)
+      throw value_error("--resume: " + std::string(option) + " differs from the run in '" + path + "'");
+    field = stored;
+  };
+  flag("train.no_rhythm_loss", "--no-rhythm-loss", s.no_rhythm_loss);
+  flag("train.no_reg_loss", "--no-reg-loss", s.no_reg_loss);
+  if (auto it = meta.find("train.label_scale"); it != meta.end()) {
+    const double stored = std::stod(it->second);
+    if (s.cmd->count("--label-scale") && s.label_scale != stored)
+      throw value_error("--resume: --label-scale differs from the run in '" + path + "' (" + it->second + ")");
+    s.label_scale = stored;
+  }
   auto p = meta.find("freemo.preset");
   if (p != meta.end()) {
     if (s.cmd->count("--preset") && p->second != s.preset)
@@ -107,12 +131,31 @@ int run(Settings s) {
   } else if (s.losses != "paper") {
     throw value_error("train: unknown --losses '" + s.losses + "' (choose paper or head)");
   }
+  // Paper Table 5's ablations: without L_r (the rhythm branch's audio loss) or without L_reg (the input
+  // reconstruction regulariser).
+  if (s.no_rhythm_loss) topt.loss.audio.weight = 0;
+  if (s.no_reg_loss) topt.loss.recon_input.weight = 0;
 
   motion::DatasetOptions dopt;
   const std::string features = "psf_paper";  // the paper model's 13 x 100 MFCC chunk
   dopt.features = audio::MfccOptions::preset(features);
   dopt.stride = s.stride;
   dopt.default_speaker = s.speaker;
+  if (s.label_scale < 0 || !std::isfinite(s.label_scale)) throw value_error("train: --label-scale must be > 0");
+  if (s.label_scale > 0) {
+    // The official thresholds (checker_stats) are those of TED speakers in localised units; a recording whose hands
+    // move less (e.g. motion capture mapped to the 54 points) gets no pose-mode window. Scales the length and speed
+    // thresholds (the angle's are unitless) for every clip.
+    motion::AutoLabelOptions lo = motion::auto_label_options_for(s.speaker);
+    const double k = s.label_scale;
+    lo.distance *= k;
+    for (double& v : lo.offset) v *= k;
+    lo.offset_negative *= k;
+    for (double& v : lo.position) v *= k;
+    lo.position_negative *= k;
+    for (double& v : lo.velocity) v *= k;
+    dopt.labels = lo;
+  }
   if (s.resume) {
     const auto st = motion::norm_stats_from_checkpoint<double>(resumed, "norm_stats.", s.output);
     dopt.stats = st;
@@ -228,6 +271,11 @@ inline Command add_train(CLI::App& app) {
   cmd->add_option("--checkpoint-every", s->checkpoint_every, "Write the model file every N steps (0: at the end)");
   cmd->add_option("--log", s->log, "Write every step's loss terms to this CSV file");
   cmd->add_flag("--no-progress", s->no_progress, "No progress bar");
+  cmd->add_flag("--no-rhythm-loss", s->no_rhythm_loss, "Ablation: train without L_r (its weight 0; paper Table 5)");
+  cmd->add_option("--label-scale", s->label_scale,
+                  "Multiply auto_label's length and speed thresholds by this for every clip (data whose hands move "
+                  "less than the TED speakers')");
+  cmd->add_flag("--no-reg-loss", s->no_reg_loss, "Ablation: train without L_reg (its weight 0; paper Table 5)");
   cmd->add_flag("--slim", s->slim, "Write the final model without the optimiser state (smaller; cannot be resumed)");
   return {cmd, [s] {
             train_cli::Settings settings = *s;

@@ -1,0 +1,404 @@
+// `freemo eval --model M --manifest FILE [--split test] [--samples 64] -o REPORT.md|REPORT.json`: evaluates a trained
+// FreeMo on the clips of one split of a manifest against their ground truth and against the paper's baselines, with
+// the metrics of docs/evaluation.md (paper §4.1-4.3, Tables 1-2 and 5; official src/evaluation/metrics.py for LVD).
+//
+//   generation  for each clip: `samples` sequences (the generate loop, model/generate.hpp) from the clip's first 25
+//               ground-truth frames as the initial pose (the same for every sample), with the keyword switch when a
+//               .TextGrid lies next to the audio, else the prosody switch; the clip's ground truth in the same
+//               localised units (motion/dataset.hpp load_clip)
+//   rows        the model; the baselines Last-step Velocity and Mean Velocity (one sequence each, eval/baselines.hpp),
+//               a random real window of the training split (`samples` sequences), and a deterministic regression
+//               baseline: the same model with every switch code 0 (z = 0 everywhere: the model without its VAE
+//               sampling at inference, not a separately trained regressor); the ablations of paper Table 5 with
+//               --ablation-no-rhythm M2 / --ablation-no-reg M3 (models trained with `freemo train --no-rhythm-loss` /
+//               `--no-reg-loss`); the ground truth itself, for reference
+//   metrics     LVD (arm-and-hand points, per clip and averaged), diversity (per clip, averaged; rows of one
+//               sequence have none), BeatAlign (shoulders, elbows and wrists against the speech onsets), FGD (the
+//               fixed autoencoder protocol trained on the training split's real 25-frame windows, cut every 5
+//               frames; the real side is the split's ground-truth windows cut every 5 frames, the generated side
+//               windows cut every 25 frames), quality (the fixed classifier protocol: the training split's real
+//               windows against the row's windows; 0.5 means indistinguishable from real)
+// The report: a Markdown file of tables (.md) or one JSON object (.json), written atomically. A progress bar on
+// standard error (--no-progress to hide it).
+#pragma once
+
+#include <cmath>
+#include <filesystem>
+#include <iomanip>
+#include <iostream>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <sstream>
+#include <string>
+#include <vector>
+#include <xtensor/xview.hpp>
+
+#include "cli/command.hpp"
+#include "cli/model_presets.hpp"
+#include "freemo/audio/audio_file.hpp"
+#include "freemo/audio/mfcc.hpp"
+#include "freemo/core/progress.hpp"
+#include "freemo/eval/baselines.hpp"
+#include "freemo/eval/beat_align.hpp"
+#include "freemo/eval/diversity.hpp"
+#include "freemo/eval/fgd.hpp"
+#include "freemo/eval/lvd.hpp"
+#include "freemo/eval/motion_input.hpp"
+#include "freemo/eval/quality.hpp"
+#include "freemo/io/atomic_file.hpp"
+#include "freemo/io/checkpoint.hpp"
+#include "freemo/model/checkpoint.hpp"
+#include "freemo/model/generate.hpp"
+#include "freemo/model/switch.hpp"
+#include "freemo/model/trained.hpp"
+#include "freemo/motion/dataset.hpp"
+
+namespace freemo::cli {
+
+namespace eval_cli {
+
+struct Settings {
+  std::string model, manifest, split = "test", output, no_rhythm, no_reg;
+  std::size_t samples = 64;
+  std::uint64_t seed = 0, metric_seed = 1;
+  bool no_progress = false;
+};
+
+/// One evaluated clip: its ground truth, the audio, the switch codes the model gets.
+struct ClipInput {
+  std::string name;
+  std::filesystem::path audio;
+  Tensor<double> gt;            ///< (frames, 108), localised
+  std::vector<int> codes;       ///< one per 1 s chunk
+  std::string switch_what;      ///< keyword (file) or prosody
+  std::vector<double> beats;    ///< audio onsets in seconds
+};
+
+/// `samples` sequences for each clip with the model in `path` (codes all 0 when `zero_codes`), localised units.
+template <class Net>
+std::vector<Tensor<double>> generate_clips(const io::Checkpoint& ckpt, const std::string& path,
+                                           const std::vector<ClipInput>& clips, bool zero_codes, const Settings& s) {
+  model::Parameters<Net> params(Net{}, 0);
+  model::load_into(params, ckpt, path);
+  const model::ModelCard<float> card = model::model_card<float>(ckpt, path);
+  const audio::MfccOptions fopt = card.feature_options();
+  const audio::Mfcc<float> mfcc(fopt);
+  const std::size_t rows = audio::feature_frames_per_motion_frame(fopt, card.fps);
+  std::vector<Tensor<double>> out;
+  for (const ClipInput& c : clips) {
+    audio::ReadOptions ro;
+    ro.sample_rate = fopt.sample_rate;
+    const audio::Audio sound = audio::read_audio(c.audio, ro);
+    const Tensor<float> features = mfcc.compute(sound.samples);
+    std::vector<int> codes = c.codes;
+    if (zero_codes) std::fill(codes.begin(), codes.end(), 0);
+    const std::size_t T = card.frames_per_chunk, D = Net::pose_dim;
+    if (c.gt.shape()[0] < T || c.gt.shape()[1] != D)
+      throw shape_error("eval: clip " + c.name + " has " + shape_string(c.gt.shape()) + " frames; the initial pose "
+                        "needs at least " + std::to_string(T) + " frames of " + std::to_string(D));
+    Tensor<float> initial = Tensor<float>::from_shape({T, D});
+    for (std::size_t i = 0; i < T * D; ++i) initial.data()[i] = static_cast<float>(c.gt.data()[i]);
+    model::GenerateOptions gopt;
+    gopt.samples = s.samples;
+    gopt.seed = s.seed;
+    gopt.fps = card.fps;
+    gopt.frames_per_chunk = T;
+    const Tensor<float> m =
+        model::generate(params.net(), params.weights(), card.stats, features, rows, codes, initial, gopt);
+    out.push_back(xt::cast<double>(m));
+  }
+  return out;
+}
+
+inline std::vector<std::size_t> arm_points() { return {2, 3, 4, 5, 6, 7}; }  // shoulders, elbows, wrists
+
+/// Windows of 25 frames every `stride` frames of (samples, frames, 108) or (frames, 108), as float.
+inline Tensor<float> windows(const Tensor<double>& x, std::size_t stride) {
+  const Tensor<float> f = xt::cast<float>(x);
+  return eval::cut_windows(f, 25, stride);
+}
+
+/// Windows of several motions joined along the first axis.
+inline Tensor<float> join(const std::vector<Tensor<float>>& parts) {
+  std::size_t n = 0;
+  for (const auto& p : parts) n += p.shape()[0];
+  Tensor<float> out = Tensor<float>::from_shape({n, 25, 108});
+  std::size_t at = 0;
+  for (const auto& p : parts) {
+    std::copy(p.data(), p.data() + p.size(), out.data() + at);
+    at += p.size();
+  }
+  return out;
+}
+
+struct Row {
+  std::string name, note;
+  std::vector<Tensor<double>> motion;  ///< per clip: (samples, frames, 108)
+  nlohmann::ordered_json result;
+};
+
+inline std::string fmt(const nlohmann::ordered_json& v, int digits = 4) {
+  if (v.is_null()) return "–";
+  std::ostringstream o;
+  o << std::setprecision(digits) << v.get<double>();
+  return o.str();
+}
+
+inline std::string markdown(const nlohmann::ordered_json& j) {
+  std::ostringstream o;
+  o << "# freemo eval\n\n";
+  o << "- model: `" << j["model"].get<std::string>() << "`\n- manifest: `" << j["manifest"].get<std::string>()
+    << "`, split `" << j["split"].get<std::string>() << "`: " << j["clips"].size() << " clips\n- samples per clip: "
+    << j["samples"] << ", generation seed " << j["seed"] << ", metric seed " << j["metric_seed"] << "\n";
+  o << "- real training windows: " << j["real_train_windows"] << " (25 frames, every 5 frames)\n";
+  for (const auto& c : j["clips"])
+    o << "- clip " << c["name"].get<std::string>() << ": " << c["frames"] << " frames, switch "
+      << c["switch"].get<std::string>() << " " << c["codes"].get<std::string>() << ", " << c["audio_beats"]
+      << " audio beats\n";
+  o << "\n| method | LVD ↓ | diversity | BeatAlign | FGD ↓ | quality (P(real)) | held-out acc. |\n"
+       "|---|---:|---:|---:|---:|---:|---:|\n";
+  for (const auto& r : j["rows"]) {
+    const auto get = [&](const char* k) { return r.contains(k) ? r[k] : nlohmann::ordered_json(); };
+    const auto q = r.contains("quality") ? r["quality"] : nlohmann::ordered_json::object();
+    o << "| " << r["method"].get<std::string>() << " | " << fmt(get("lvd")) << " | " << fmt(get("diversity")) << " | "
+      << fmt(get("beat_align")) << " | " << fmt(get("fgd")) << " | "
+      << fmt(q.contains("score") ? q["score"] : nlohmann::ordered_json()) << " | "
+      << fmt(q.contains("heldout_accuracy") ? q["heldout_accuracy"] : nlohmann::ordered_json()) << " |\n";
+  }
+  o << "\nPer clip (LVD / diversity / BeatAlign):\n\n| method |";
+  for (const auto& c : j["clips"]) o << " " << c["name"].get<std::string>() << " |";
+  o << "\n|---|";
+  for (std::size_t i = 0; i < j["clips"].size(); ++i) o << "---|";
+  o << "\n";
+  for (const auto& r : j["rows"]) {
+    o << "| " << r["method"].get<std::string>() << " |";
+    for (const auto& pc : r["per_clip"])
+      o << " " << fmt(pc["lvd"]) << " / " << fmt(pc.contains("diversity") ? pc["diversity"] : nlohmann::ordered_json())
+        << " / " << fmt(pc["beat_align"]) << " |";
+    o << "\n";
+  }
+  o << "\nNotes:\n\n";
+  for (const auto& r : j["rows"])
+    if (r.contains("note")) o << "- " << r["method"].get<std::string>() << ": " << r["note"].get<std::string>() << "\n";
+  for (const auto& n : j["notes"]) o << "- " << n.get<std::string>() << "\n";
+  return o.str();
+}
+
+inline int run(const Settings& s) {
+  namespace fs = std::filesystem;
+  const std::string ext = fs::path(s.output).extension().string();
+  if (ext != ".md" && ext != ".json") throw value_error("eval: -o must end in .md or .json, got '" + s.output + "'");
+  if (s.samples == 0) throw value_error("eval: --samples must be positive");
+  const std::optional<motion::Split> split = motion::parse_split(s.split);
+  if (!split) throw value_error("eval: unknown --split '" + s.split + "' (train, val or test)");
+
+  const io::Checkpoint ckpt = io::load_checkpoint(s.model);
+  const model::ModelCard<float> card = model::model_card<float>(ckpt, s.model);
+  struct Extra {
+    std::string name, path, note;
+  };
+  std::vector<Extra> ablations;
+  if (!s.no_rhythm.empty())
+    ablations.push_back({"FreeMo without L_r (ablation)", s.no_rhythm, "the model of --ablation-no-rhythm"});
+  if (!s.no_reg.empty())
+    ablations.push_back({"FreeMo without L_reg (ablation)", s.no_reg, "the model of --ablation-no-reg"});
+  std::vector<io::Checkpoint> ablation_ckpts;
+  for (const auto& a : ablations) ablation_ckpts.push_back(io::load_checkpoint(a.path));
+
+  // The clips: ground truth in localised units at the model's frame rate.
+  const motion::Manifest manifest = motion::load_manifest(s.manifest);
+  const std::vector<motion::Split> splits = motion::assign_splits(manifest);
+  motion::DatasetOptions dopt;
+  dopt.fps = card.fps;
+  dopt.features = card.feature_options();
+  const audio::Mfcc<float> mfcc(dopt.features, audio::FftRigor::estimate);
+  std::vector<ClipInput> clips;
+  std::vector<Tensor<float>> train_windows;
+  for (std::size_t i = 0; i < manifest.clips.size(); ++i) {
+    if (splits[i] != *split && splits[i] != motion::Split::train) continue;
+    const motion::ManifestEntry& e = manifest.clips[i];
+    const motion::Clip<float> c = motion::load_clip<float>(e.audio, e.motion, dopt, mfcc, manifest.where(e));
+    const Tensor<double> gt = xt::cast<double>(c.frames);
+    if (splits[i] == motion::Split::train) {
+      if (gt.shape()[0] >= 25) train_windows.push_back(windows(gt, 5));
+      if (*split != motion::Split::train) continue;
+    }
+    ClipInput in;
+    in.name = manifest.where(e);
+    in.audio = e.audio;
+    in.gt = gt;
+    audio::ReadOptions ro;
+    ro.sample_rate = dopt.features.sample_rate;
+    const audio::Audio sound = audio::read_audio(e.audio, ro);
+    const std::size_t n = model::chunks_for_duration(sound.duration());
+    if (n == 0) throw value_error("eval: '" + e.audio.string() + "' holds no samples");
+    fs::path tg = e.audio;
+    tg.replace_extension(".TextGrid");
+    if (fs::exists(tg)) {
+      in.codes = model::KeywordSwitch::from_file(tg.string()).codes(n);
+      in.switch_what = "keyword (" + tg.filename().string() + ")";
+    } else {
+      in.codes = model::ProsodySwitch<float>(sound).codes(n);
+      in.switch_what = "prosody";
+    }
+    in.beats = eval::audio_beats<float>(audio::read_audio(e.audio).samples);
+    clips.push_back(std::move(in));
+  }
+  if (clips.empty()) throw value_error("eval: '" + s.manifest + "' has no clip in the " + s.split + " split");
+  if (train_windows.empty())
+    throw value_error("eval: '" + s.manifest + "' has no training clip of 25 frames or more: the FGD autoencoder, the "
+                      "quality classifier and the random-window baseline need the real training windows");
+  const Tensor<float> real = join(train_windows);
+  const Tensor<double> real_d = xt::cast<double>(real);
+
+  const std::size_t jobs = clips.size() * (2 + ablations.size()) + 7 + ablations.size();
+  ProgressBar bar("eval", jobs, "jobs/s", !s.no_progress);
+  std::size_t done = 0;
+  auto tick = [&](const std::string& what) { bar.update(++done, what); };
+
+  std::vector<Row> rows;
+  auto gen = [&](const io::Checkpoint& c, const std::string& path, bool zero) {
+    const model::ModelCard<float> k = model::model_card<float>(c, path);
+    auto m = with_preset(k.preset, [&]<class Net>() { return generate_clips<Net>(c, path, clips, zero, s); });
+    done += clips.size() - 1;
+    tick("generated with " + fs::path(path).filename().string());
+    return m;
+  };
+  rows.push_back({"FreeMo", "the model: " + s.model, gen(ckpt, s.model, false), {}});
+  rows.push_back({"Deterministic regression (FreeMo, all codes 0)",
+                  "the same model generated with every switch code 0, i.e. z = 0 everywhere: the model without its "
+                  "VAE sampling at inference (not a separately trained regressor)",
+                  gen(ckpt, s.model, true),
+                  {}});
+  for (std::size_t a = 0; a < ablations.size(); ++a)
+    rows.push_back({ablations[a].name, ablations[a].note + ": " + ablations[a].path,
+                    gen(ablation_ckpts[a], ablations[a].path, false), {}});
+  {
+    Row lsv{"Last-step Velocity", "one sequence per clip", {}, {}}, mv{"Mean Velocity", "one sequence per clip (signed "
+                                                                                           "mean velocity)", {}, {}};
+    Row rr{"Random real window (training split)", "", {}, {}}, gt{"Ground truth (reference)", "the clips themselves", {}, {}};
+    Rng rng(s.metric_seed);
+    for (const ClipInput& c : clips) {
+      lsv.motion.push_back(eval::as_samples("eval", "baseline", eval::last_step_velocity(c.gt, 25)));
+      mv.motion.push_back(eval::as_samples("eval", "baseline", eval::mean_velocity(c.gt, 25)));
+      rr.motion.push_back(eval::random_real_window(real_d, c.gt.shape()[0], s.samples, rng));
+      gt.motion.push_back(eval::as_samples("eval", "ground truth", c.gt));
+    }
+    rr.note = std::to_string(s.samples) + " sequences per clip from the training split's real windows (Rng(" +
+              std::to_string(s.metric_seed) + "))";
+    rows.push_back(std::move(lsv));
+    rows.push_back(std::move(mv));
+    rows.push_back(std::move(rr));
+    rows.push_back(std::move(gt));
+  }
+
+  // FGD's autoencoder on the training split's real windows (the fixed protocol).
+  eval::FgdTrainOptions fo;
+  fo.seed = s.metric_seed;
+  const eval::FgdAutoencoder<> ae = eval::FgdAutoencoder<>::train(real, fo);
+  tick("FGD autoencoder");
+  std::vector<Tensor<float>> gt_parts;
+  for (const ClipInput& c : clips)
+    if (c.gt.shape()[0] >= 25) gt_parts.push_back(windows(c.gt, 5));
+  const Tensor<float> gt_windows = join(gt_parts);
+
+  const auto pts = eval::arm_hand_points();
+  const auto arms = arm_points();
+  const eval::LvdOptions lo{};
+  const eval::BeatAlignOptions bo{.sigma = 0.1, .fps = card.fps, .order = 3};
+  nlohmann::ordered_json report;
+  report["model"] = s.model;
+  report["manifest"] = s.manifest;
+  report["split"] = s.split;
+  report["samples"] = s.samples;
+  report["seed"] = s.seed;
+  report["metric_seed"] = s.metric_seed;
+  report["real_train_windows"] = real.shape()[0];
+  report["fgd_encoder"] = {{"protocol", eval::fgd_protocol_name}, {"final_loss", ae.final_loss()}};
+  report["clips"] = nlohmann::ordered_json::array();
+  for (const ClipInput& c : clips)
+    report["clips"].push_back({{"name", c.name}, {"frames", c.gt.shape()[0]}, {"switch", c.switch_what},
+                               {"codes", model::codes_string(c.codes)}, {"audio_beats", c.beats.size()}});
+  report["rows"] = nlohmann::ordered_json::array();
+  for (Row& r : rows) {
+    nlohmann::ordered_json j;
+    j["method"] = r.name;
+    double lvd_sum = 0, div_sum = 0, ba_sum = 0;
+    std::size_t div_n = 0;
+    std::vector<Tensor<float>> parts;
+    j["per_clip"] = nlohmann::ordered_json::array();
+    for (std::size_t i = 0; i < clips.size(); ++i) {
+      const Tensor<double>& m = r.motion[i];
+      nlohmann::ordered_json pc;
+      pc["lvd"] = eval::lvd(eval::select_points(m, pts), eval::select_points(clips[i].gt, pts), lo);
+      lvd_sum += pc["lvd"].get<double>();
+      if (m.shape()[0] >= 2) {
+        pc["diversity"] = eval::diversity(eval::select_points(m, pts));
+        div_sum += pc["diversity"].get<double>();
+        ++div_n;
+      }
+      pc["beat_align"] = eval::beat_align(eval::select_points(m, arms), clips[i].beats, bo);
+      ba_sum += pc["beat_align"].get<double>();
+      j["per_clip"].push_back(pc);
+      parts.push_back(windows(m, 25));
+    }
+    const double n = double(clips.size());
+    j["lvd"] = lvd_sum / n;
+    if (div_n == clips.size()) j["diversity"] = div_sum / n;
+    j["beat_align"] = ba_sum / n;
+    const Tensor<float> w = join(parts);
+    j["windows"] = w.shape()[0];
+    if (w.shape()[0] >= 2 && gt_windows.shape()[0] >= 2) j["fgd"] = ae.fgd(gt_windows, w);
+    if (w.shape()[0] >= 4 && real.shape()[0] >= 4) {
+      eval::QualityTrainOptions qo;
+      qo.seed = s.metric_seed;
+      const eval::QualityResult q = eval::QualityClassifier<>::evaluate(real, w, qo);
+      j["quality"] = {{"score", q.score}, {"heldout_accuracy", q.heldout_accuracy},
+                      {"heldout_real", q.heldout_real}, {"heldout_generated", q.heldout_generated}};
+    } else {
+      j["quality_skipped"] = "the protocol needs at least 4 windows of 25 frames on each side (this row " +
+                             std::to_string(w.shape()[0]) + ", real " + std::to_string(real.shape()[0]) + ")";
+    }
+    if (!r.note.empty()) j["note"] = r.note;
+    report["rows"].push_back(j);
+    tick(r.name);
+  }
+  bar.close();
+  report["notes"] = {
+      "LVD: official Batch_LVD on the 49 arm-and-hand points, frames [25, L - 10), L = min(generated, ground truth); "
+      "diversity: mean pairwise L1 of the samples on the same points (rows of one sequence have none)",
+      "BeatAlign: speed minima (+-3 frames) of shoulders, elbows and wrists against the speech onsets, sigma 0.1 s",
+      "FGD (" + std::string(eval::fgd_protocol_name) + "): autoencoder trained on the training split's real windows; "
+      "real side: the split's ground-truth windows every 5 frames; the row's side: its windows every 25 frames",
+      "quality (" + std::string(eval::quality_protocol_name) + "): mean P(real) on held-out windows of the row, "
+      "classifier trained against the training split's real windows; 0.5 = indistinguishable"};
+  const std::string text = ext == ".json" ? report.dump(2) + "\n" : markdown(report);
+  io::write_file_atomically(s.output, text);
+  std::cout << "wrote " << s.output << ": " << clips.size() << " clips, " << rows.size() << " rows; FreeMo LVD "
+            << fmt(report["rows"][0]["lvd"]) << ", Mean Velocity LVD "
+            << fmt(report["rows"][3 + ablations.size()]["lvd"]) << "\n";
+  return 0;
+}
+
+}  // namespace eval_cli
+
+inline Command add_eval(CLI::App& app) {
+  auto s = std::make_shared<eval_cli::Settings>();
+  CLI::App* cmd = app.add_subcommand("eval", "Evaluate a trained model on a manifest's split against its ground truth "
+                                             "and the baselines (LVD, diversity, BeatAlign, FGD, quality)");
+  cmd->add_option("--model", s->model, "A model file from `freemo train`")->required();
+  cmd->add_option("--manifest", s->manifest, "Manifest with the split to evaluate and training clips")->required();
+  cmd->add_option("--split", s->split, "The split to evaluate: test (default), val or train");
+  cmd->add_option("--samples", s->samples, "Sequences generated per clip (official 64)");
+  cmd->add_option("--seed", s->seed, "Seed of the latent draws");
+  cmd->add_option("--metric-seed", s->metric_seed, "Seed of the FGD and quality protocols and the random window "
+                                                   "(default 1: keep it for comparable numbers)");
+  cmd->add_option("--ablation-no-rhythm", s->no_rhythm, "A model trained with --no-rhythm-loss: adds its row");
+  cmd->add_option("--ablation-no-reg", s->no_reg, "A model trained with --no-reg-loss: adds its row");
+  cmd->add_flag("--no-progress", s->no_progress, "No progress bar");
+  cmd->add_option("-o,--output", s->output, "The report: REPORT.md (tables) or REPORT.json")->required();
+  return {cmd, [s] { return eval_cli::run(*s); }};
+}
+
+}  // namespace freemo::cli

@@ -1,0 +1,70 @@
+# Tests of `freemo eval` (cmd_eval.hpp) on the project's fixture dataset (tests/fixtures/dataset: clip_a training,
+# clip_c test, 120 frames with 1.96 s of speech: 2 chunks) with the 4-step small model of train.tests.cmake
+# (fixture cli_trained), and of `freemo train --no-rhythm-loss / --no-reg-loss`.
+#   cli.eval.md / .md_table   the Markdown report: every row; the deterministic baseline (all codes 0) has
+#                             diversity below 1e-5 (its samples are identical up to the rounding of batched rows)
+#   cli.eval.json             the JSON report with both ablation rows
+#   cli.eval.keyword          a .TextGrid next to the audio selects the keyword switch
+#   cli.eval.refuses.*        bad options and manifests
+# Included by examples/CMakeLists.txt (FREEMO_CLI: the program's target; FREEMO_SOURCE_DIR: the repository root).
+set(_fx "${FREEMO_SOURCE_DIR}/tests/fixtures")
+set(_manifest "${_fx}/dataset/manifest.txt")
+set(_dir "${CMAKE_BINARY_DIR}/cli_eval")
+set(_model "${CMAKE_BINARY_DIR}/cli_train/straight.freemo")
+file(MAKE_DIRECTORY "${_dir}/kw")
+file(COPY_FILE "${_fx}/audio/speech_a.wav" "${_dir}/kw/speech.wav")
+file(COPY_FILE "${_fx}/textgrid/speech_a.TextGrid" "${_dir}/kw/speech.TextGrid")
+file(COPY_FILE "${_fx}/dataset/clip_a.npy" "${_dir}/kw/train.npy")
+file(COPY_FILE "${_fx}/dataset/clip_a.npy" "${_dir}/kw/test.npy")
+file(WRITE "${_dir}/kw/manifest.txt" "speech.wav train.npy train\nspeech.wav test.npy test\n")
+file(WRITE "${_dir}/no_test.txt" "${_fx}/audio/speech_a.wav ${_fx}/dataset/clip_a.npy train\n")
+file(WRITE "${_dir}/no_train.txt" "${_fx}/audio/speech_b.wav ${_fx}/dataset/clip_c.npy test\n")
+set(_common --model ${_model} --samples 4 --no-progress)
+
+add_test(NAME cli.eval.md COMMAND ${FREEMO_CLI} eval ${_common} --manifest ${_manifest} -o ${_dir}/eval.md)
+set_tests_properties(cli.eval.md PROPERTIES FIXTURES_REQUIRED cli_trained FIXTURES_SETUP cli_eval_md
+                     PASS_REGULAR_EXPRESSION "wrote [^\n]*eval\\.md: 1 clips, 6 rows; FreeMo LVD [0-9.e-]+, Mean Velocity LVD [0-9.e-]+")
+add_test(NAME cli.eval.md_table COMMAND ${CMAKE_COMMAND} -E cat ${_dir}/eval.md)
+set_tests_properties(cli.eval.md_table PROPERTIES FIXTURES_REQUIRED cli_eval_md
+                     PASS_REGULAR_EXPRESSION "switch prosody [01][01], [^\n]*\n.*\\| FreeMo \\| [0-9.e+-]+ \\| [0-9.e+-]+ \\| [0-9.e+-]+ \\| [0-9.e+-]+ \\| [0-9.e+-]+ \\| [0-9.e+-]+ \\|\n\\| Deterministic regression \\(FreeMo, all codes 0\\) \\| [0-9.e+-]+ \\| (0|[0-9.]+e-(0[6-9]|[1-9][0-9])) \\|.*\n\\| Last-step Velocity \\| [0-9.e+-]+ \\| – \\|.*\n\\| Mean Velocity \\|.*\n\\| Random real window \\(training split\\) \\|.*\n\\| Ground truth \\(reference\\) \\|")
+add_test(NAME cli.eval.json COMMAND ${FREEMO_CLI} eval ${_common} --manifest ${_manifest} --ablation-no-rhythm ${_model}
+                                    --ablation-no-reg ${_model} -o ${_dir}/eval.json)
+set_tests_properties(cli.eval.json PROPERTIES FIXTURES_REQUIRED cli_trained FIXTURES_SETUP cli_eval_json
+                     PASS_REGULAR_EXPRESSION "1 clips, 8 rows")
+add_test(NAME cli.eval.json_rows COMMAND ${CMAKE_COMMAND} -E cat ${_dir}/eval.json)
+set_tests_properties(cli.eval.json_rows PROPERTIES FIXTURES_REQUIRED cli_eval_json
+                     PASS_REGULAR_EXPRESSION "\"method\": \"FreeMo\",.*\"method\": \"FreeMo without L_r \\(ablation\\)\",.*\"method\": \"FreeMo without L_reg \\(ablation\\)\",.*\"method\": \"Mean Velocity\"")
+add_test(NAME cli.eval.keyword COMMAND ${FREEMO_CLI} eval ${_common} --manifest ${_dir}/kw/manifest.txt
+                                       -o ${_dir}/kw/eval.md)
+set_tests_properties(cli.eval.keyword PROPERTIES FIXTURES_REQUIRED cli_trained FIXTURES_SETUP cli_eval_kw
+                     PASS_REGULAR_EXPRESSION "wrote [^\n]*eval\\.md: 1 clips")
+add_test(NAME cli.eval.keyword_codes COMMAND ${CMAKE_COMMAND} -E cat ${_dir}/kw/eval.md)
+set_tests_properties(cli.eval.keyword_codes PROPERTIES FIXTURES_REQUIRED cli_eval_kw
+                     PASS_REGULAR_EXPRESSION "switch keyword \\(speech\\.TextGrid\\) 101")
+
+foreach(_bad "extension;--manifest ${_manifest} -o ${_dir}/x.txt;-o must end in \\.md or \\.json"
+             "split;--manifest ${_manifest} --split later -o ${_dir}/x.md;unknown --split 'later'"
+             "no_test;--manifest ${_dir}/no_test.txt -o ${_dir}/x.md;has no clip in the test split"
+             "no_train;--manifest ${_dir}/no_train.txt -o ${_dir}/x.md;has no training clip"
+             "samples;--manifest ${_manifest} --samples 0 -o ${_dir}/x.md;--samples must be positive"
+             "not_a_model;--manifest ${_manifest} --ablation-no-reg ${FREEMO_SOURCE_DIR}/LICENSE -o ${_dir}/x.md;not a freemo checkpoint")
+  list(GET _bad 0 _name)
+  list(GET _bad 1 _args)
+  list(GET _bad 2 _regex)
+  separate_arguments(_args)
+  add_test(NAME cli.eval.refuses.${_name} COMMAND ${FREEMO_CLI} eval --model ${_model} ${_args})
+  set_tests_properties(cli.eval.refuses.${_name} PROPERTIES FIXTURES_REQUIRED cli_trained
+                       PASS_REGULAR_EXPRESSION "^freemo: [^\n]*${_regex}")
+  add_test(NAME cli.eval.refuses.${_name}.status COMMAND ${FREEMO_CLI} eval --model ${_model} ${_args})
+  set_tests_properties(cli.eval.refuses.${_name}.status PROPERTIES FIXTURES_REQUIRED cli_trained WILL_FAIL TRUE)
+endforeach()
+
+# The ablation switches of freemo train: the weight goes to 0 and the file records it.
+add_test(NAME cli.train.no_rhythm_loss COMMAND ${FREEMO_CLI} train --manifest ${_manifest} --preset small --batch 4
+                                               --steps 2 --threads 1 --no-progress --no-rhythm-loss --no-reg-loss
+                                               -o ${_dir}/ablation.freemo)
+set_tests_properties(cli.train.no_rhythm_loss PROPERTIES FIXTURES_SETUP cli_ablation
+                     PASS_REGULAR_EXPRESSION "wrote [^\n]*ablation\\.freemo \\(step 2\\)")
+add_test(NAME cli.train.no_rhythm_loss_recorded COMMAND ${FREEMO_CLI} inspect ${_dir}/ablation.freemo)
+set_tests_properties(cli.train.no_rhythm_loss_recorded PROPERTIES FIXTURES_REQUIRED cli_ablation
+                     PASS_REGULAR_EXPRESSION "train\\.no_reg_loss = 1.*train\\.no_rhythm_loss = 1")
