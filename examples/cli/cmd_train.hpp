@@ -192,9 +192,7 @@ int run(Settings s) {
     for (std::size_t d = 0; d < D; ++d) card.mean_pose(d) = static_cast<T>(sum[d] / frames);
   }
   card.metadata = run_metadata(s, topt.shard_count());
-  card.metadata["train.command"] = "freemo train --manifest " + s.manifest + " --preset " + s.preset + " --steps " +
-                                   std::to_string(s.steps) + " --seed " + std::to_string(s.seed) + " --batch " +
-                                   std::to_string(s.batch) + " -o " + s.output;
+  card.metadata["train.steps"] = std::to_string(s.steps);
 
   std::unique_ptr<std::ofstream> log;
   if (!s.log.empty()) {
