@@ -86,3 +86,16 @@ set_tests_properties(cli.generate.refuses.not_a_model PROPERTIES
 add_test(NAME cli.generate.refuses.not_a_model.status COMMAND ${FREEMO_CLI} generate ${_wav} --model
                                                               ${FREEMO_SOURCE_DIR}/LICENSE -o ${_dir}/x.npy)
 set_tests_properties(cli.generate.refuses.not_a_model.status PROPERTIES WILL_FAIL TRUE)
+# The bundled model (examples/bundled/freemo-small.freemo) is what generate uses without --model: the bundled clip
+# (11.89 s: 12 chunks = 300 frames), its keyword code, and the model's own statistics (the preset small).
+add_test(NAME cli.generate.bundled COMMAND ${FREEMO_CLI} generate ${FREEMO_SOURCE_DIR}/examples/bundled/speech.wav
+                                          --textgrid ${FREEMO_SOURCE_DIR}/examples/bundled/speech.TextGrid --samples 2
+                                          -o ${_dir}/bundled.npy)
+set_tests_properties(cli.generate.bundled PROPERTIES PASS_REGULAR_EXPRESSION
+  "2 samples x 300 frames x 108 [^\n]*001111100110; model [^\n]*examples/bundled/freemo-small\\.freemo")
+add_test(NAME cli.generate.bundled.inspect COMMAND ${FREEMO_CLI} inspect ${FREEMO_SOURCE_DIR}/examples/bundled/freemo-small.freemo)
+set_tests_properties(cli.generate.bundled.inspect PROPERTIES PASS_REGULAR_EXPRESSION
+  "checksums ok.*freemo.preset = small.*train.steps = 1500")
+add_test(NAME bundled.model_size COMMAND ${CMAKE_COMMAND} -DF=${FREEMO_SOURCE_DIR}/examples/bundled/freemo-small.freemo
+                                         -P ${FREEMO_SOURCE_DIR}/examples/bundled/check_size.cmake)
+set_tests_properties(bundled.model_size PROPERTIES PASS_REGULAR_EXPRESSION "bundled model: [0-9]+ bytes, within 20 MB")
