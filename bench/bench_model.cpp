@@ -7,6 +7,8 @@
 //   TrainStep/B64+64                one training step: zero the gradients, objective(trans, 64 windows) +
 //                                   objective(zero, 64 windows), both accumulating, clip_grad_norm(5), one Adam step
 //                                   (lr 1e-4, the official trainer's optimiser), training mode (Dropout on in G_r).
+//   TrainerStep/B64+64/threads:N    the same step through freemo::model::Trainer (model/train.hpp) with N threads
+//                                   (one shard per mode: the c = 1 and c = 0 batches in parallel at N = 2); wall time.
 //
 // bench/run_model_benchmarks.py runs this program with the PyTorch peer bench/peer_pytorch_model.py (the same model
 // in PyTorch, tests/reference/freemo_reference.py) in the same run and prints the comparison (docs/performance.md).
@@ -27,6 +29,7 @@
 #include "freemo/core/random.hpp"
 #include "freemo/core/tensor.hpp"
 #include "freemo/model/presets.hpp"
+#include "freemo/model/train.hpp"
 #include "freemo/optim/adam.hpp"
 #include "freemo/optim/clip.hpp"
 
@@ -173,6 +176,53 @@ void BM_TrainStep(benchmark::State& state, std::size_t batch) {
   set_counters(state, 3.0 * b * (objective_forward_flops(false) + objective_forward_flops(true)), 0.0);
 }
 
+// A one-clip dataset only gives the Trainer its shapes and statistics; the batches are given to step().
+const freemo::motion::Dataset<float>& shape_dataset() {
+  static const auto data = [] {
+    freemo::motion::Clip<float> c;
+    c.name = "bench";
+    c.frames = random_tensor({120, 108}, 41);
+    c.confidence = Tensor<float>::from_shape({120, 108});
+    c.confidence.fill(1.0f);
+    c.features = random_tensor({480, 13}, 42, 10.0);
+    freemo::motion::DatasetOptions o;
+    o.features = freemo::audio::MfccOptions::psf_paper();
+    std::vector<freemo::motion::Clip<float>> clips{c};
+    return freemo::motion::Dataset<float>::from_clips(std::move(clips), o);
+  }();
+  return data;
+}
+
+freemo::motion::Batch<float> as_batch(const Window<float>& w) {
+  freemo::motion::Batch<float> b;
+  b.pre_poses = w.history;
+  b.poses = w.future;
+  b.conf = Tensor<float>::from_shape(freemo::shape_of(w.future));
+  b.conf.fill(1.0f);
+  b.pre_conf = b.conf;
+  b.audio = w.audio;
+  b.labels.assign(w.history.shape()[0], 1);
+  return b;
+}
+
+void BM_TrainerStep(benchmark::State& state, std::size_t threads) {
+  auto& model = shared_model();
+  auto& c = train_case(64);
+  TrainOptions o;
+  o.batch = 64;
+  o.threads = threads;
+  o.shards = 1;
+  Trainer<Net> trainer(model, shape_dataset(), o);
+  const auto bt = as_batch(c.trans), bz = as_batch(c.zero);
+  trainer.step(bt, bz);  // warm-up
+  for (auto _ : state) {
+    const StepReport r = trainer.step(bt, bz);
+    benchmark::DoNotOptimize(r.total);
+    benchmark::ClobberMemory();
+  }
+  set_counters(state, 3.0 * 64.0 * (objective_forward_flops(false) + objective_forward_flops(true)), 0.0);
+}
+
 void BM_Objective(benchmark::State& state, Mode mode, std::size_t batch) {
   auto& model = shared_model();
   auto& c = train_case(batch);
@@ -206,6 +256,12 @@ void register_all() {
   }
   benchmark::RegisterBenchmark("TrainStep/B64+64", [](benchmark::State& s) { BM_TrainStep(s, 64); })
       ->Unit(benchmark::kMillisecond);
+  for (std::size_t t : {std::size_t{1}, std::size_t{2}}) {
+    const std::string name = "TrainerStep/B64+64/threads:" + std::to_string(t);
+    benchmark::RegisterBenchmark(name.c_str(), [=](benchmark::State& s) { BM_TrainerStep(s, t); })
+        ->Unit(benchmark::kMillisecond)
+        ->UseRealTime();
+  }
 }
 
 }  // namespace
