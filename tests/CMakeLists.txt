@@ -16,8 +16,49 @@ function(freemo_test name)
   add_test(NAME ${name} COMMAND ${name})
 endfunction()
 
+# ---- grouped test programs -------------------------------------------------------------------------------------------
+# Compiling is nearly all of the suite's cost, and most of a test file's compile time goes to what every file of its
+# area repeats: parsing the same Eigen/xtensor/doctest headers and instantiating and optimising the same templates
+# (Eigen's products, xtensor's assignments, the layers at the same sizes). So the files of each group below are
+# compiled as ONE translation unit (a CMake unity build; each file keeps its names in a namespace of its own) into one
+# program, bin/freemo_tests_<group>. Every file is still its own CTest test under its own name, which runs the
+# group's program on that file's test cases only (doctest --source-file); it fails when no test case was selected.
+# A test file in no group (any new one) is its own program bin/<name>, as is every file with
+# -DFREEMO_TEST_GROUPS=OFF (e.g. to build and debug one file alone).
+option(FREEMO_TEST_GROUPS "Compile the grouped test files of tests/CMakeLists.txt as one program per group" ON)
+set(FREEMO_TEST_GROUP_NAMES recurrent model parity layers motion audio)
+set(FREEMO_TEST_GROUP_recurrent test_lstm test_gru test_parity_recurrent test_packed_gemm)
+set(FREEMO_TEST_GROUP_model test_model_gradients test_model_parity test_model_parity_full test_model_checkpoint)
+set(FREEMO_TEST_GROUP_parity test_parity_optim test_parity_conv test_parity_norm test_parity_dense test_parity_loss)
+set(FREEMO_TEST_GROUP_layers test_conv test_norm test_dropout test_loss test_composition test_user_layer test_optim
+                             test_threads test_checkpoint)
+set(FREEMO_TEST_GROUP_motion test_dataset test_motion_io test_motion_real_data test_motion_ted test_skeleton
+                             test_normalize test_bvh test_auto_label test_npy)
+set(FREEMO_TEST_GROUP_audio test_mfcc test_resample test_mfcc_streaming test_prosody test_audio_file test_textgrid)
+
 file(GLOB _freemo_test_sources CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/test_*.cpp")
 list(REMOVE_ITEM _freemo_test_sources "${CMAKE_CURRENT_SOURCE_DIR}/test_main.cpp")
+if(FREEMO_TEST_GROUPS)
+  foreach(_group IN LISTS FREEMO_TEST_GROUP_NAMES)
+    set(_target freemo_tests_${_group})
+    set(_group_sources "")
+    foreach(_name IN LISTS FREEMO_TEST_GROUP_${_group})
+      set(_src "${CMAKE_CURRENT_SOURCE_DIR}/${_name}.cpp")
+      if(NOT _src IN_LIST _freemo_test_sources)
+        message(FATAL_ERROR "tests/CMakeLists.txt: group ${_group} names ${_name}, but there is no tests/${_name}.cpp")
+      endif()
+      list(REMOVE_ITEM _freemo_test_sources "${_src}")
+      list(APPEND _group_sources "${_src}")
+      add_test(NAME ${_name} COMMAND ${_target} "--source-file=*/${_name}.cpp")
+      set_tests_properties(${_name} PROPERTIES FAIL_REGULAR_EXPRESSION "test cases: +0 \\|")
+    endforeach()
+    add_executable(${_target} ${_group_sources})
+    set_target_properties(${_target} PROPERTIES UNITY_BUILD ON UNITY_BUILD_MODE BATCH UNITY_BUILD_BATCH_SIZE 0)
+    target_link_libraries(${_target} PRIVATE freemo_test_main)
+    target_compile_definitions(${_target} PRIVATE FREEMO_GOLDEN_DIR="${FREEMO_GOLDEN_DIR}"
+                                                  FREEMO_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  endforeach()
+endif()
 foreach(_src IN LISTS _freemo_test_sources)
   get_filename_component(_name "${_src}" NAME_WE)
   freemo_test(${_name} "${_src}")
@@ -52,6 +93,11 @@ add_test(NAME compile_fail.control_runs COMMAND compile_ok_layer)
 set_tests_properties(compile_fail.control_runs PROPERTIES FIXTURES_REQUIRED cf_control)
 
 # ---- the installed package works for a project outside the kit ------------------------------------------------------
-add_test(NAME package.install_and_consume
-         COMMAND ${CMAKE_COMMAND} -DBUILD_DIR=${CMAKE_BINARY_DIR} -DSOURCE_DIR=${CMAKE_CURRENT_SOURCE_DIR}/consumer
-                 -DWORK_DIR=${CMAKE_BINARY_DIR}/consumer-test -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/install_and_build.cmake)
+# In the Release configuration only: the test installs the headers and builds a consumer with its own flags, so the
+# sanitizer configuration (tests/run.sh) would repeat the same check and its nested build.
+if(NOT FREEMO_SANITIZE)
+  add_test(NAME package.install_and_consume
+           COMMAND ${CMAKE_COMMAND} -DBUILD_DIR=${CMAKE_BINARY_DIR} -DSOURCE_DIR=${CMAKE_CURRENT_SOURCE_DIR}/consumer
+                   -DWORK_DIR=${CMAKE_BINARY_DIR}/consumer-test
+                   -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/install_and_build.cmake)
+endif()

@@ -30,9 +30,9 @@
 #include <string_view>
 #include <type_traits>
 #include <vector>
-#include <xtensor/xnpy.hpp>
 
 #include "freemo/core/tensor.hpp"
+#include "freemo/io/npy.hpp"
 #include "freemo/nn/layer.hpp"
 #include "freemo/nn/model.hpp"
 
@@ -58,16 +58,18 @@ inline std::filesystem::path file_path(std::string_view case_name, std::string_v
 inline constexpr const char* regenerate_hint =
     "(the goldens are made by: /usr/bin/python3 tests/reference/make_goldens.py)";
 
-/// Loads a float64 golden tensor, failing (by exception) with the file's name when it is missing or unreadable.
+/// Loads a float64 golden tensor, failing (by exception) with the file's name when it is missing, unreadable, truncated
+/// or not float64. Read with the kit's own strict .npy parser (freemo/io/npy.hpp), not xt::load_npy: the parser checks
+/// every byte count, and xtensor's reader instantiates std::regex, which costs each test program seconds to compile.
 inline Tensor<double> load_double(std::string_view case_name, std::string_view name) {
   const auto path = file_path(case_name, name);
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw std::runtime_error("missing golden file " + path.string() + " " + regenerate_hint);
+  if (!std::filesystem::is_regular_file(path))
+    throw std::runtime_error("missing golden file " + path.string() + " " + regenerate_hint);
   try {
-    auto data = xt::load_npy<double>(in);  // throws when the file is not float64
-    if (!in) throw std::runtime_error("truncated data");
-    Tensor<double> t = data;
-    return t;
+    const std::string bytes = io::read_file(path);
+    const io::detail::NpyHeader h = io::detail::parse_npy_header(path, bytes);
+    if (h.kind != 'f' || h.item != 8) throw std::runtime_error("not float64");
+    return io::parse_npy<double>(bytes, path);
   } catch (const std::exception& e) {
     throw std::runtime_error("cannot read golden file " + path.string() + ": " + e.what() + " " + regenerate_hint);
   }

@@ -16,6 +16,10 @@
 #include "freemo/audio/mfcc.hpp"
 #include "freemo/audio/resample.hpp"
 
+// Everything below is in its own namespace: tests/CMakeLists.txt compiles this file together with others as
+// one translation unit, where file-local names of different files must not meet.
+namespace test_audio_file {
+
 using namespace freemo;
 using namespace freemo::audio;
 namespace fs = std::filesystem;
@@ -249,3 +253,5 @@ TEST_CASE("a file too short for one feature frame: clear error when features are
   CHECK_THROWS_WITH_AS(Mfcc<float>(MfccOptions::psf_paper()).compute(a.samples),
                        doctest::Contains("the input of 200 samples is shorter than one frame"), value_error);
 }
+
+}  // namespace test_audio_file

@@ -16,6 +16,10 @@
 #define FREEMO_GOLDEN_DIR "tests/golden"
 #endif
 
+// Everything below is in its own namespace: tests/CMakeLists.txt compiles this file together with others as
+// one translation unit, where file-local names of different files must not meet.
+namespace test_auto_label {
+
 using namespace freemo;
 using namespace freemo::motion;
 namespace fs = std::filesystem;
@@ -258,3 +262,5 @@ TEST_CASE("bad windows and options are clear errors") {
   o.cue_frames = 0;
   CHECK_THROWS_AS(auto_label(fixture(0), o), value_error);
 }
+
+}  // namespace test_auto_label

@@ -11,6 +11,10 @@
 #include "freemo/io/atomic_file.hpp"
 #include "freemo/motion/bvh.hpp"
 
+// Everything below is in its own namespace: tests/CMakeLists.txt compiles this file together with others as
+// one translation unit, where file-local names of different files must not meet.
+namespace test_bvh {
+
 using namespace freemo;
 using namespace freemo::motion;
 namespace fs = std::filesystem;
@@ -213,3 +217,5 @@ TEST_CASE("a motion written as BVH (position channels) reads back to the same po
   SUBCASE("2D motions are refused") { CHECK_THROWS_AS(bvh_text(Motion<float>::zeros(freemo54(), 2)), value_error); }
   fs::remove_all(dir);
 }
+
+}  // namespace test_bvh

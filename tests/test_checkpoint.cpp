@@ -16,6 +16,10 @@
 #include "freemo/nn/model.hpp"
 #include "freemo/nn/sequential.hpp"
 
+// Everything below is in its own namespace: tests/CMakeLists.txt compiles this file together with others as
+// one translation unit, where file-local names of different files must not meet.
+namespace test_checkpoint {
+
 using namespace freemo;
 using namespace freemo::io;
 namespace fs = std::filesystem;
@@ -440,3 +444,5 @@ TEST_CASE("optimiser and scheduler state survive a checkpoint") {
   CHECK(has(format_message([&] { restore_optimizer_state(wrong_type, ckpt); }), "float32"));
   CHECK(has(format_message([&] { restore_optimizer_state(adam2, ckpt, "nothing."); }), "'nothing.step'"));
 }
+
+}  // namespace test_checkpoint

@@ -10,6 +10,10 @@
 #include "freemo/nn/residual.hpp"
 #include "freemo/nn/sequential.hpp"
 
+// Everything below is in its own namespace: tests/CMakeLists.txt compiles this file together with others as
+// one translation unit, where file-local names of different files must not meet.
+namespace test_composition {
+
 using namespace freemo;
 using namespace freemo::nn;
 
@@ -102,3 +106,5 @@ TEST_CASE("shape mismatches name the layer and both shapes") {
     CHECK(msg.find("(..., 3)") != std::string::npos);
   }
 }
+
+}  // namespace test_composition

@@ -10,6 +10,10 @@
 #include "freemo/nn/gradcheck.hpp"
 #include "freemo/nn/model.hpp"
 
+// Everything below is in its own namespace: tests/CMakeLists.txt compiles this file together with others as
+// one translation unit, where file-local names of different files must not meet.
+namespace test_conv {
+
 using namespace freemo;
 using namespace freemo::nn;
 
@@ -301,3 +305,5 @@ TEST_CASE("Conv1d shape errors name the layer and both shapes") {
   Tensor<float> bad = Tensor<float>::from_shape({2, 4, 4}), gx;
   CHECK_THROWS_AS(model.backward(x3, y, bad, &gx, ws), shape_error);
 }
+
+}  // namespace test_conv

@@ -18,6 +18,10 @@
 #define FREEMO_GOLDEN_DIR "tests/golden"
 #endif
 
+// Everything below is in its own namespace: tests/CMakeLists.txt compiles this file together with others as
+// one translation unit, where file-local names of different files must not meet.
+namespace test_dataset {
+
 using namespace freemo;
 using namespace freemo::motion;
 namespace fs = std::filesystem;
@@ -454,3 +458,5 @@ TEST_CASE("clip loading errors name the manifest line") {
   CHECK_THROWS_AS(window_starts(80, 25, 0), value_error);
   fs::remove_all(d);
 }
+
+}  // namespace test_dataset

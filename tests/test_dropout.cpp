@@ -7,6 +7,10 @@
 #include "freemo/nn/dropout.hpp"
 #include "freemo/nn/gradcheck.hpp"
 
+// Everything below is in its own namespace: tests/CMakeLists.txt compiles this file together with others as
+// one translation unit, where file-local names of different files must not meet.
+namespace test_dropout {
+
 using namespace freemo;
 using namespace freemo::nn;
 
@@ -143,3 +147,5 @@ TEST_CASE("Dropout settings") {
   all.forward(Context{false, 1}, {}, x, y, ws);
   CHECK(y == x);
 }
+
+}  // namespace test_dropout

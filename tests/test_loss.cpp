@@ -9,6 +9,10 @@
 #include "freemo/nn/gradcheck.hpp"
 #include "freemo/nn/loss.hpp"
 
+// Everything below is in its own namespace: tests/CMakeLists.txt compiles this file together with others as
+// one translation unit, where file-local names of different files must not meet.
+namespace test_loss {
+
 using namespace freemo;
 using namespace freemo::nn;
 
@@ -223,3 +227,5 @@ TEST_CASE("loss shape mismatches name the loss and both shapes") {
   expect([&] { reparameterize(a, a, b, z); }, "reparameterize");
   expect([&] { reparameterize_backward(a, a, a, b, &z, &z); }, "reparameterize_backward");
 }
+
+}  // namespace test_loss

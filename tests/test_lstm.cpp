@@ -11,6 +11,10 @@
 #include "freemo/nn/lstm.hpp"
 #include "freemo/nn/model.hpp"
 
+// Everything below is in its own namespace: tests/CMakeLists.txt compiles this file together with others as
+// one translation unit, where file-local names of different files must not meet.
+namespace test_lstm {
+
 using namespace freemo;
 using namespace freemo::nn;
 
@@ -388,3 +392,5 @@ TEST_CASE("LSTM shape errors name the layer and the shapes") {
   Tensor<float> x2 = xt::zeros<float>({6, 2, 3}), y2 = xt::zeros<float>({6, 2, 4});
   CHECK_THROWS_AS(m.backward(x2, y2, y2, nullptr, ws), value_error);
 }
+
+}  // namespace test_lstm

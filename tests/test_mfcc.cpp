@@ -29,6 +29,10 @@ namespace fs = std::filesystem;
 #define FREEMO_GOLDEN_DIR "tests/golden"
 #endif
 
+// Everything below is in its own namespace: tests/CMakeLists.txt compiles this file together with others as
+// one translation unit, where file-local names of different files must not meet.
+namespace test_mfcc {
+
 namespace {
 
 const fs::path repo_root = freemo::test::source_dir();
@@ -251,3 +255,5 @@ TEST_CASE("psf_dev: a hop longer than the window can leave a last frame of paddi
   CHECK(std::abs(f(1, 1)) < 1e-10);
   CHECK(f(0, 0) > -10);
 }
+
+}  // namespace test_mfcc

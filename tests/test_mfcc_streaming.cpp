@@ -12,6 +12,10 @@
 #include "freemo/audio/audio_file.hpp"
 #include "freemo/audio/streaming.hpp"
 
+// Everything below is in its own namespace: tests/CMakeLists.txt compiles this file together with others as
+// one translation unit, where file-local names of different files must not meet.
+namespace test_mfcc_streaming {
+
 using namespace freemo;
 using namespace freemo::audio;
 namespace fs = std::filesystem;
@@ -162,3 +166,5 @@ TEST_CASE("one second chunks of a real clip: 100 psf_paper rows and 25 psf_dev r
     }
   }
 }
+
+}  // namespace test_mfcc_streaming

@@ -8,6 +8,10 @@
 #include "freemo/model/checkpoint.hpp"
 #include "freemo/model/presets.hpp"
 
+// Everything below is in its own namespace: tests/CMakeLists.txt compiles this file together with others as
+// one translation unit, where file-local names of different files must not meet.
+namespace test_model_checkpoint {
+
 using namespace freemo;
 using namespace freemo::model;
 
@@ -35,3 +39,5 @@ TEST_CASE("model checkpoint: save and load restore every parameter; mismatches a
   broken.tensors.front().shape = {1};
   CHECK_THROWS_AS(load_into(b, broken), format_error);
 }
+
+}  // namespace test_model_checkpoint

@@ -14,6 +14,10 @@
 #include "freemo/model/presets.hpp"
 #include "freemo/nn/gradcheck.hpp"
 
+// Everything below is in its own namespace: tests/CMakeLists.txt compiles this file together with others as
+// one translation unit, where file-local names of different files must not meet.
+namespace test_model_gradients {
+
 using namespace freemo;
 using namespace freemo::model;
 
@@ -221,3 +225,5 @@ TEST_CASE("model: predict in both modes and shape errors") {
   bad.noise = Tensor<float>::from_shape({2, 4});
   CHECK_THROWS_AS(model.net().objective({}, model.weights(), Mode::trans, bad, {}, 1, nullptr, o, ws), shape_error);
 }
+
+}  // namespace test_model_gradients

@@ -11,6 +11,10 @@
 #include "freemo/model/presets.hpp"
 #include "golden_util.hpp"
 
+// Everything below is in its own namespace: tests/CMakeLists.txt compiles this file together with others as
+// one translation unit, where file-local names of different files must not meet.
+namespace test_model_parity {
+
 using namespace freemo;
 using namespace freemo::model;
 
@@ -92,3 +96,5 @@ TEST_CASE_TEMPLATE("parity: FreeMo paper model (small widths) matches the PyTorc
     }
   }
 }
+
+}  // namespace test_model_parity

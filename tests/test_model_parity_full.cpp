@@ -19,6 +19,10 @@
 #include "freemo/model/presets.hpp"
 #include "golden_util.hpp"
 
+// Everything below is in its own namespace: tests/CMakeLists.txt compiles this file together with others as
+// one translation unit, where file-local names of different files must not meet.
+namespace test_model_parity_full {
+
 using namespace freemo;
 using namespace freemo::model;
 namespace fs = std::filesystem;
@@ -136,3 +140,5 @@ TEST_CASE("parity: FreeMo paper model at full size matches the PyTorch reference
   }
   fs::remove_all(dir);
 }
+
+}  // namespace test_model_parity_full

@@ -15,6 +15,10 @@
 #include "freemo/motion/resample.hpp"
 #include "freemo/motion/retarget.hpp"
 
+// Everything below is in its own namespace: tests/CMakeLists.txt compiles this file together with others as
+// one translation unit, where file-local names of different files must not meet.
+namespace test_motion_io {
+
 using namespace freemo;
 using namespace freemo::motion;
 namespace fs = std::filesystem;
@@ -343,3 +347,5 @@ TEST_CASE("retargeting a BVH-named skeleton to freemo54") {
   CHECK(nose.conf(1, freemo54_index::nose) == 1);
   CHECK(nose.at(1, freemo54_index::nose, 0) == doctest::Approx(0.6 * 50 + 0.4 * 60));
 }
+
+}  // namespace test_motion_io

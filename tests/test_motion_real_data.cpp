@@ -14,6 +14,10 @@
 #include "freemo/motion/resample.hpp"
 #include "freemo/motion/retarget.hpp"
 
+// Everything below is in its own namespace: tests/CMakeLists.txt compiles this file together with others as
+// one translation unit, where file-local names of different files must not meet.
+namespace test_motion_real_data {
+
 using namespace freemo;
 using namespace freemo::motion;
 namespace fs = std::filesystem;
@@ -85,3 +89,5 @@ TEST_CASE("TED initial poses: 64 windows x 25 frames x 54 points, neck at the or
     CHECK(set[0].at(0, freemo54_index::nose, 1) < 0);
   }
 }
+
+}  // namespace test_motion_real_data

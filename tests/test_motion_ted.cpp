@@ -23,6 +23,10 @@
 #include "freemo/motion/auto_label.hpp"
 #include "freemo/motion/normalize.hpp"
 
+// Everything below is in its own namespace: tests/CMakeLists.txt compiles this file together with others as
+// one translation unit, where file-local names of different files must not meet.
+namespace test_motion_ted {
+
 using namespace freemo;
 using namespace freemo::motion;
 namespace fs = std::filesystem;
@@ -224,3 +228,5 @@ TEST_CASE("TED windows: auto_label on every ordered pair of a speaker's windows,
   if (cross_check) CHECK(compared == 4 * 4096);
   fs::remove_all(dir);
 }
+
+}  // namespace test_motion_ted

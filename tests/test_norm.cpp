@@ -10,6 +10,10 @@
 #include "freemo/nn/model.hpp"
 #include "freemo/nn/norm.hpp"
 
+// Everything below is in its own namespace: tests/CMakeLists.txt compiles this file together with others as
+// one translation unit, where file-local names of different files must not meet.
+namespace test_norm {
+
 using namespace freemo;
 using namespace freemo::nn;
 
@@ -246,3 +250,5 @@ TEST_CASE("BatchNorm1d errors") {
   bad.momentum = 1.5;
   CHECK_THROWS_AS(bad.forward(Context{true, 0}, w, x, y, ws), value_error);
 }
+
+}  // namespace test_norm

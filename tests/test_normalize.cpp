@@ -15,6 +15,10 @@
 #include "freemo/io/npy.hpp"
 #include "freemo/motion/normalize.hpp"
 
+// Everything below is in its own namespace: tests/CMakeLists.txt compiles this file together with others as
+// one translation unit, where file-local names of different files must not meet.
+namespace test_normalize {
+
 using namespace freemo;
 using namespace freemo::motion;
 namespace fs = std::filesystem;
@@ -272,3 +276,5 @@ TEST_CASE("norm_stats.npy in the official layout (2, 1, 1, D), and the other acc
   CHECK_THROWS_AS(load_norm_stats_npy<double>(dir / "missing.npy"), io_error);
   fs::remove_all(dir);
 }
+
+}  // namespace test_normalize

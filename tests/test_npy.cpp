@@ -9,6 +9,10 @@
 
 #include "freemo/io/npy.hpp"
 
+// Everything below is in its own namespace: tests/CMakeLists.txt compiles this file together with others as
+// one translation unit, where file-local names of different files must not meet.
+namespace test_npy {
+
 using namespace freemo;
 namespace fs = std::filesystem;
 
@@ -148,3 +152,5 @@ TEST_CASE("every broken file is a format_error that names the file and the reaso
     CHECK_THROWS_AS((void)io::load_npy<float>("/nonexistent/dir/x.npy"), io_error);
   }
 }
+
+}  // namespace test_npy

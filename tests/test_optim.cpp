@@ -14,6 +14,10 @@
 #include "freemo/optim/schedule.hpp"
 #include "freemo/optim/sgd.hpp"
 
+// Everything below is in its own namespace: tests/CMakeLists.txt compiles this file together with others as
+// one translation unit, where file-local names of different files must not meet.
+namespace test_optim {
+
 using namespace freemo;
 using namespace freemo::optim;
 
@@ -262,3 +266,5 @@ TEST_CASE("StepLR: torch's sequence, chained, and applied to an optimiser") {
   CHECK_THROWS_AS(StepLR(-1.0, 10), value_error);
   CHECK_THROWS_AS(s.restore(-1, 1.0), value_error);
 }
+
+}  // namespace test_optim

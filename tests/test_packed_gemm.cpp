@@ -9,6 +9,10 @@
 
 #include "freemo/nn/packed_gemm.hpp"
 
+// Everything below is in its own namespace: tests/CMakeLists.txt compiles this file together with others as
+// one translation unit, where file-local names of different files must not meet.
+namespace test_packed_gemm {
+
 using freemo::nn::detail::PackedWeight;
 using Index = Eigen::Index;
 
@@ -91,3 +95,5 @@ TEST_CASE("PackedWeight repacks for a new weight and shape, and batch 0 leaves t
   packed.multiply_add(in.data(), 10, 0, out.data(), 20);
   CHECK((out.array() == before.array()).all());
 }
+
+}  // namespace test_packed_gemm

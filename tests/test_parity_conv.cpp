@@ -13,6 +13,10 @@
 #include "freemo/nn/upsample.hpp"
 #include "golden_util.hpp"
 
+// Everything below is in its own namespace: tests/CMakeLists.txt compiles this file together with others as
+// one translation unit, where file-local names of different files must not meet.
+namespace test_parity_conv {
+
 using namespace freemo;
 using namespace freemo::nn;
 using freemo::golden::check_layer_case;
@@ -73,3 +77,5 @@ TEST_CASE_TEMPLATE("parity: FreeMo's Audio2Pose stack (small widths) matches tor
   static_assert(Audio2PoseSmall<T>::size == 25);
   check_layer_case("audio2pose_small", net);  // eval mode: Dropout(0.2) is the identity, as in torch
 }
+
+}  // namespace test_parity_conv

@@ -8,6 +8,10 @@
 #include "freemo/nn/residual.hpp"
 #include "golden_util.hpp"
 
+// Everything below is in its own namespace: tests/CMakeLists.txt compiles this file together with others as
+// one translation unit, where file-local names of different files must not meet.
+namespace test_parity_dense {
+
 using namespace freemo;
 using namespace freemo::nn;
 using freemo::golden::check_layer_case;
@@ -53,3 +57,5 @@ TEST_CASE("parity: the tolerance rule rejects a wrong element and accepts roundi
   const Tensor<double> wrong_shape = {{1.0, -2.0, 1e-9}};
   CHECK_FALSE(golden::compare("shape", wrong_shape, g, 1e-5).ok);
 }
+
+}  // namespace test_parity_dense

@@ -6,6 +6,10 @@
 #include "freemo/nn/loss.hpp"
 #include "golden_util.hpp"
 
+// Everything below is in its own namespace: tests/CMakeLists.txt compiles this file together with others as
+// one translation unit, where file-local names of different files must not meet.
+namespace test_parity_loss {
+
 using namespace freemo;
 using namespace freemo::nn;
 using namespace freemo::golden;
@@ -54,3 +58,5 @@ TEST_CASE_TEMPLATE("parity: reparameterize and its backward match torch autograd
   check_close(c, "grad_mu", gmu);
   check_close(c, "grad_logvar", glogvar);
 }
+
+}  // namespace test_parity_loss

@@ -8,6 +8,10 @@
 #include "freemo/nn/norm.hpp"
 #include "golden_util.hpp"
 
+// Everything below is in its own namespace: tests/CMakeLists.txt compiles this file together with others as
+// one translation unit, where file-local names of different files must not meet.
+namespace test_parity_norm {
+
 using namespace freemo;
 using namespace freemo::nn;
 using freemo::golden::check_layer_case;
@@ -36,3 +40,5 @@ TEST_CASE_TEMPLATE("parity: Dropout is the identity where torch's is (eval mode,
   check_layer_case("dropout_eval", Dropout<T>{T(0.2), false}, true);  // disabled: identity in training mode too
   check_layer_case("dropout_p0_train", Dropout<T>{T(0), true}, true);
 }
+
+}  // namespace test_parity_norm

@@ -19,6 +19,10 @@
 #include "freemo/optim/sgd.hpp"
 #include "golden_util.hpp"
 
+// Everything below is in its own namespace: tests/CMakeLists.txt compiles this file together with others as
+// one translation unit, where file-local names of different files must not meet.
+namespace test_parity_optim {
+
 using namespace freemo;
 using namespace freemo::nn;
 using namespace freemo::golden;
@@ -128,3 +132,5 @@ TEST_CASE_TEMPLATE("parity: clip_grad_norm matches torch.nn.utils.clip_grad_norm
     check_close(c, std::string(s.tag) + ".clipped", clipped);
   }
 }
+
+}  // namespace test_parity_optim

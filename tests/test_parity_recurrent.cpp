@@ -11,6 +11,10 @@
 #include "freemo/nn/recurrent.hpp"
 #include "golden_util.hpp"
 
+// Everything below is in its own namespace: tests/CMakeLists.txt compiles this file together with others as
+// one translation unit, where file-local names of different files must not meet.
+namespace test_parity_recurrent {
+
 using namespace freemo;
 using namespace freemo::nn;
 using namespace freemo::golden;
@@ -73,3 +77,5 @@ TEST_CASE_TEMPLATE("parity: GRU matches torch.nn.GRU with a given initial state 
   check_recurrent_case<GRU<5, 6, T>>("gru_zero_state", false);
   check_layer_case<GRU<5, 6, T>>("gru_zero_state");
 }
+
+}  // namespace test_parity_recurrent

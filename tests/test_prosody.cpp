@@ -21,6 +21,10 @@
 #include "freemo/audio/prosody.hpp"
 #include "freemo/text/textgrid.hpp"
 
+// Everything below is in its own namespace: tests/CMakeLists.txt compiles this file together with others as
+// one translation unit, where file-local names of different files must not meet.
+namespace test_prosody {
+
 using namespace freemo;
 using namespace freemo::audio;
 namespace fs = std::filesystem;
@@ -299,3 +303,5 @@ TEST_CASE("prosody: TED speech with its word alignment (real data)") {
     }
   }
 }
+
+}  // namespace test_prosody

@@ -10,6 +10,10 @@
 #include "freemo/nn/pool.hpp"
 #include "freemo/nn/upsample.hpp"
 
+// Everything below is in its own namespace: tests/CMakeLists.txt compiles this file together with others as
+// one translation unit, where file-local names of different files must not meet.
+namespace test_resample {
+
 using namespace freemo;
 using namespace freemo::nn;
 
@@ -184,3 +188,5 @@ TEST_CASE("Upsample1d shape errors") {
   CHECK(shape_message<UpsampleTo<25, double>>({2, 3, 0}).find("(2, 3, 0)") != std::string::npos);
   CHECK(shape_message<UpsampleTo<25, double>>({2, 3, 1}) == "no shape_error");
 }
+
+}  // namespace test_resample

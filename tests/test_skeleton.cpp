@@ -7,6 +7,10 @@
 #include "freemo/motion/motion.hpp"
 #include "freemo/motion/skeleton.hpp"
 
+// Everything below is in its own namespace: tests/CMakeLists.txt compiles this file together with others as
+// one translation unit, where file-local names of different files must not meet.
+namespace test_skeleton {
+
 using namespace freemo;
 using namespace freemo::motion;
 
@@ -133,3 +137,5 @@ TEST_CASE("Motion::validate checks shapes, fps and confidence range") {
   bad.fps = 0;
   CHECK_THROWS_AS(bad.validate(), value_error);
 }
+
+}  // namespace test_skeleton

@@ -17,6 +17,10 @@
 
 #include "freemo/text/textgrid.hpp"
 
+// Everything below is in its own namespace: tests/CMakeLists.txt compiles this file together with others as
+// one translation unit, where file-local names of different files must not meet.
+namespace test_textgrid {
+
 using namespace freemo;
 using namespace freemo::text;
 namespace fs = std::filesystem;
@@ -213,3 +217,5 @@ TEST_CASE("TextGrid: the three TED clips (real data) reproduce the official swit
     CHECK(switch_code(g) == c.code);
   }
 }
+
+}  // namespace test_textgrid

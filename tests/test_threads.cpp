@@ -12,6 +12,10 @@
 #include "freemo/nn/residual.hpp"
 #include "freemo/nn/sequential.hpp"
 
+// Everything below is in its own namespace: tests/CMakeLists.txt compiles this file together with others as
+// one translation unit, where file-local names of different files must not meet.
+namespace test_threads {
+
 using namespace freemo;
 using namespace freemo::nn;
 
@@ -59,3 +63,5 @@ TEST_CASE("a const ResBlock network is shared by threads") {
 TEST_CASE("a const LSTM is shared by threads") {
   check_concurrent_calls<LSTM<12, 24>>({7, 5, 12});
 }
+
+}  // namespace test_threads

@@ -9,6 +9,10 @@
 #include "freemo/nn/model.hpp"
 #include "freemo/nn/sequential.hpp"
 
+// Everything below is in its own namespace: tests/CMakeLists.txt compiles this file together with others as
+// one translation unit, where file-local names of different files must not meet.
+namespace test_user_layer {
+
 template <class T>
 struct Scale {  // y = a * x, one trainable scalar
   using scalar_type = T;
@@ -54,3 +58,5 @@ TEST_CASE("the gradient check catches a wrong backward") {
   CHECK_FALSE(r.passed);
   CHECK(r.worst.find("a[0]") != std::string::npos);
 }
+
+}  // namespace test_user_layer
