@@ -59,9 +59,19 @@ if(FREEMO_TEST_GROUPS)
                                                   FREEMO_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   endforeach()
 endif()
+# Programs that other tests run with their own setup (examples/cli/synthetic.tests.cmake runs test_synthetic_data on
+# the set it generates, as synthetic.check): built here, not registered on their own.
+set(FREEMO_TEST_PROGRAMS_RUN_ELSEWHERE test_synthetic_data)
 foreach(_src IN LISTS _freemo_test_sources)
   get_filename_component(_name "${_src}" NAME_WE)
-  freemo_test(${_name} "${_src}")
+  if(_name IN_LIST FREEMO_TEST_PROGRAMS_RUN_ELSEWHERE)
+    add_executable(${_name} "${_src}")
+    target_link_libraries(${_name} PRIVATE freemo_test_main)
+    target_compile_definitions(${_name} PRIVATE FREEMO_GOLDEN_DIR="${FREEMO_GOLDEN_DIR}"
+                                               FREEMO_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  else()
+    freemo_test(${_name} "${_src}")
+  endif()
 endforeach()
 
 # ---- compile-fail tests: contract violations must be rejected with our message -----------------------------------
