@@ -11,13 +11,14 @@
 #include <iostream>
 #include <memory>
 #include <string>
+#include <unistd.h>
 
 #include "cli/command.hpp"
 #include "freemo/core/error.hpp"
+#include "freemo/core/progress.hpp"
 #include "freemo/motion/motion_file.hpp"
 #include "freemo/render/html_page.hpp"
 #include "freemo/render/panels.hpp"
-#include "freemo/render/progress.hpp"
 #include "freemo/render/scene.hpp"
 #ifdef FREEMO_RENDER_WITH_CAIRO
 #include "freemo/render/video.hpp"
@@ -114,9 +115,9 @@ inline Command add_render(CLI::App& app) {
               vo.audio = s->audio;
               if (vo.format == render::VideoFormat::gif && !s->audio.empty())
                 std::cerr << "freemo: note: a GIF holds no sound; --audio is not used\n";
-              render::ProgressBar bar("rendering", s->progress ? 1 : -1);
-              const auto r = render::render_video(layout, out, vo, [&](std::size_t d, std::size_t t) { bar.update(d, t); });
-              bar.finish();
+              // On a terminal, or everywhere with --progress (CTest output stays clean without it).
+              ProgressBar bar("rendering", layout.frames(), "frames/s", s->progress || isatty(2) == 1);
+              const auto r = render::render_video(layout, out, vo, [&](std::size_t d, std::size_t) { bar.update(d); });
               what = std::string("(") + (ext == ".gif" ? "GIF" : "MP4") + ", " + std::to_string(r.width) + "x" +
                      std::to_string(r.height) + (r.with_audio ? ", with sound" : ", no sound") + ")";
 #endif
