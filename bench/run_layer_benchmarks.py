@@ -17,40 +17,23 @@ import argparse
 import datetime
 import json
 import os
-import platform
 import re
-import shutil
 import subprocess
 import sys
 
-REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from bench_common import PEER_PYTHON, REPO, cpu_model, ensure_benchmark, load_average, log, run_cpp  # noqa: E402
+
 PEER = os.path.join(REPO, "bench", "peer_pytorch_layers.py")
-PEER_PYTHON = "/usr/bin/python3"  # Debian's torch is only visible to Debian's interpreter
 
 BATCH1_SPEEDUP_TARGET = 5.0
 BATCH64_PEAK_TARGET = 0.5
 
 
-def log(msg):
-    print(msg, file=sys.stderr, flush=True)
 
 
-def cpu_model():
-    try:
-        with open("/proc/cpuinfo", encoding="utf-8") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown"
 
 
-def load_average():
-    try:
-        return " ".join(f"{v:.2f}" for v in os.getloadavg())
-    except OSError:
-        return "unknown"
 
 
 def blas_library():
@@ -61,30 +44,8 @@ def blas_library():
     return "unknown"
 
 
-def ensure_benchmark(build_dir, explicit):
-    if explicit:
-        return explicit
-    exe = os.path.join(build_dir, "bin", "bench_layers")
-    if os.path.exists(exe):
-        return exe
-    log(f"building bench_layers in {build_dir}")
-    configure = ["cmake", "-S", REPO, "-B", build_dir, "-DCMAKE_BUILD_TYPE=Release", "-DFREEMO_BUILD_BENCHMARKS=ON"]
-    if shutil.which("ninja") and not os.path.exists(os.path.join(build_dir, "CMakeCache.txt")):
-        configure += ["-G", "Ninja"]
-    subprocess.run(configure, check=True, stdout=sys.stderr)
-    subprocess.run(["cmake", "--build", build_dir, "--target", "bench_layers", "-j2"], check=True, stdout=sys.stderr)
-    return exe
 
 
-def run_cpp(exe, out_json, repetitions, min_time, bench_filter):
-    cmd = [exe, f"--benchmark_repetitions={repetitions}", "--benchmark_report_aggregates_only=true",
-           f"--benchmark_min_time={min_time}", f"--benchmark_out={out_json}", "--benchmark_out_format=json"]
-    if bench_filter:
-        cmd.append(f"--benchmark_filter={bench_filter}")
-    log("$ " + " ".join(cmd))
-    subprocess.run(cmd, check=True, stdout=sys.stderr)  # the console table goes to stderr, the summary to stdout
-    with open(out_json, encoding="utf-8") as f:
-        return json.load(f)
 
 
 def run_peer(out_json, quick, peer_filter):
@@ -223,7 +184,7 @@ def main():
         with open(args.cpp_json, encoding="utf-8") as f:
             cpp = json.load(f)
     else:
-        exe = ensure_benchmark(args.build_dir, args.bench)
+        exe = ensure_benchmark(args.build_dir, "bench_layers", args.bench)
         cpp = run_cpp(exe, os.path.join(out_dir, "bench_layers.json"), repetitions, min_time, args.filter)
         cpp.setdefault("context", {})["load_avg_start"] = load_start
         cpp["context"]["freemo_run"] = "quick" if args.quick else "full"

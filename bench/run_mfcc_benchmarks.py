@@ -18,54 +18,24 @@ import argparse
 import datetime
 import json
 import os
-import platform
-import shutil
 import subprocess
 import sys
 
-REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from bench_common import PEER_PYTHON, REPO, cpu_model, ensure_benchmark, log, run_cpp  # noqa: E402
+
 PEER = os.path.join(REPO, "bench", "peer_mfcc.py")
-PEER_PYTHON = "/usr/bin/python3"  # Debian's numpy/torch are only visible to Debian's interpreter
 PSF_PAPER_RTF_TARGET = 5000.0
 KALDI_SPEEDUP_TARGET = 4.0
 UNIT_SECONDS = {"ns": 1e-9, "us": 1e-6, "ms": 1e-3, "s": 1.0}
 
 
-def log(msg):
-    print(msg, file=sys.stderr, flush=True)
 
 
-def cpu_model():
-    try:
-        with open("/proc/cpuinfo", encoding="utf-8") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown"
 
 
-def ensure_benchmark(build_dir):
-    exe = os.path.join(build_dir, "bin", "bench_mfcc")
-    if os.path.exists(exe):
-        return exe
-    log(f"building bench_mfcc in {build_dir}")
-    configure = ["cmake", "-S", REPO, "-B", build_dir, "-DCMAKE_BUILD_TYPE=Release", "-DFREEMO_BUILD_BENCHMARKS=ON"]
-    if shutil.which("ninja") and not os.path.exists(os.path.join(build_dir, "CMakeCache.txt")):
-        configure += ["-G", "Ninja"]
-    subprocess.run(configure, check=True, stdout=sys.stderr)
-    subprocess.run(["cmake", "--build", build_dir, "--target", "bench_mfcc", "-j2"], check=True, stdout=sys.stderr)
-    return exe
 
 
-def run_cpp(exe, out_json, min_time):
-    cmd = [exe, "--benchmark_repetitions=5", "--benchmark_report_aggregates_only=true",
-           f"--benchmark_min_time={min_time}", f"--benchmark_out={out_json}", "--benchmark_out_format=json"]
-    log("$ " + " ".join(cmd))
-    subprocess.run(cmd, check=True, stdout=sys.stderr)
-    with open(out_json, encoding="utf-8") as f:
-        return json.load(f)
 
 
 def run_peer(out_json, reps):
@@ -159,10 +129,10 @@ def main():
     ap.add_argument("--quick", action="store_true")
     args = ap.parse_args()
     build = os.path.abspath(args.build_dir)
-    exe = ensure_benchmark(build)
+    exe = ensure_benchmark(build, "bench_mfcc")
     res = os.path.join(build, "bench-results")
     os.makedirs(res, exist_ok=True)
-    cpp = run_cpp(exe, os.path.join(res, "mfcc-cpp.json"), 0.2 if args.quick else 1.0)
+    cpp = run_cpp(exe, os.path.join(res, "mfcc-cpp.json"), 5, 0.2 if args.quick else 1.0)
     peer = run_peer(os.path.join(res, "mfcc-peer.json"), 5 if args.quick else 7)
     text = table(cpp, peer, args.quick)
     with open(os.path.join(res, "mfcc-table.md"), "w", encoding="utf-8") as f:
