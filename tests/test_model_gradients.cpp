@@ -46,12 +46,13 @@ Window<T> tiny_window(std::size_t B, Rng& rng) {
   return w;
 }
 
-void check_objective_gradient(Mode mode, ZeroLatentLoss form) {
+void check_objective_gradient(Mode mode, ZeroLatentLoss form, bool latent = true) {
   using Net = Tiny<double>;
   Parameters<Net> model(Net{}, 3);
   Rng rng(11);
   for (auto& p : model.parameters()) p += 0.2 * rng.normal();
-  const Window<double> in = tiny_window<double>(3, rng);
+  Window<double> in = tiny_window<double>(3, rng);
+  in.latent = latent;
   LossOptions opt;
   opt.zero_latent_form = form;
   opt.kl_tolerance = 0.0;
@@ -66,6 +67,16 @@ void check_objective_gradient(Mode mode, ZeroLatentLoss form) {
   CHECK(L.reg > 0);
   CHECK(L.velocity > 0);
   CHECK(L.vae > 0);
+  if (!latent) {
+    // The model without its VAE: z = 0, no L_vae, so the posterior encoder gets no gradient at all.
+    CHECK(L.w_vae == 0);
+    for (double v : out.z) CHECK(v == 0);
+    std::size_t posterior = 0;
+    for (const auto& info : model.table().parameters)
+      if (info.name.find("posterior.") != std::string::npos)
+        for (std::size_t i = 0; i < info.size(); ++i, ++posterior) REQUIRE(model.gradients()[info.offset + i] == 0);
+    CHECK(posterior > 0);
+  }
   if (mode == Mode::zero) {
     CHECK(L.rhythm > 0);
   } else {
@@ -144,6 +155,11 @@ TEST_CASE("model: whole-objective gradient, zero mode with the paper's L0") {
   check_objective_gradient(Mode::zero, ZeroLatentLoss::paper_norms);
 }
 
+TEST_CASE("model: whole-objective gradient without the VAE (deterministic regression baseline), both modes") {
+  check_objective_gradient(Mode::trans, ZeroLatentLoss::code_squares, false);
+  check_objective_gradient(Mode::zero, ZeroLatentLoss::code_squares, false);
+}
+
 TEST_CASE("model: loss terms against hand computations") {
   // KL of one row mu = (1, 0), logvar = (0, log 2): 0.5 * (1 + 0 + 0) + 0.5 * (2 - 1 - log 2) = 0.5 + 0.5(1 - ln 2).
   Tensor<double> mu = {{1.0, 0.0}}, lv = {{0.0, std::log(2.0)}};
@@ -213,6 +229,11 @@ TEST_CASE("model: predict in both modes and shape errors") {
   CHECK(m1 != m3);  // another seed, another z
   model.net().predict(model.weights(), Mode::zero, in.history, in.audio, 5, a, m1, ws);
   CHECK(shape_of(m1) == Shape{2, 4, 5});
+  // Without the VAE (latent = false) a trans step is deterministic: z = 0 whatever the draws.
+  model.net().predict(model.weights(), Mode::trans, in.history, in.audio, 5, a, m1, ws, false);
+  model.net().predict(model.weights(), Mode::trans, in.history, in.audio, 5, c, m2, ws, false);
+  CHECK(m1 == m2);
+  CHECK(m1 != m3);
 
   Outputs<float> o;
   Window<float> bad = in;

@@ -10,6 +10,8 @@
 #include <limits>
 #include <vector>
 
+#include <xtensor/xmath.hpp>
+
 #include "freemo/model/train.hpp"
 #include "freemo/model/trained.hpp"
 #include "tiny_freemo.hpp"
@@ -61,6 +63,18 @@ double max_rel_diff(std::span<const float> a, std::span<const float> b) {
 TEST_CASE("the fixture gives both labels in its training split") {
   CHECK(data().windows(motion::Split::train, 1).size() >= 8);
   CHECK(data().windows(motion::Split::train, 0).size() >= 8);
+}
+
+TEST_CASE("the training mean pose (the default initial pose) is the mean over the training clips' frames") {
+  const Tensor<float> m = motion::mean_frame(data());
+  REQUIRE(m.shape() == Shape{108});
+  // Independently: xtensor's mean over the frames of the one training clip (clip_a).
+  for (const auto& c : data().clips())
+    if (c.split == motion::Split::train) {
+      const Tensor<double> ref = xt::mean(xt::cast<double>(c.frames), {0});
+      for (std::size_t d = 0; d < 108; ++d) CHECK(m(d) == doctest::Approx(ref(d)).epsilon(1e-6));
+    }
+  CHECK_THROWS_AS(motion::mean_frame(data(), motion::Split{7}), value_error);
 }
 
 TEST_CASE("sharded step = gradient of the whole batch's objective") {

@@ -7,9 +7,10 @@
 //               .TextGrid lies next to the audio, else the prosody switch; the clip's ground truth in the same
 //               localised units (motion/dataset.hpp load_clip)
 //   rows        the model; the baselines Last-step Velocity and Mean Velocity (one sequence each, eval/baselines.hpp),
-//               a random real window of the training split (`samples` sequences), and a deterministic regression
-//               baseline: the same model with every switch code 0 (z = 0 everywhere: the model without its VAE
-//               sampling at inference, not a separately trained regressor); the ablations of paper Table 5 with
+//               a random real window of the training split (`samples` sequences); the deterministic regression
+//               baseline with --regression M (a model trained with `freemo train --no-vae`: the kit's model with its
+//               VAE removed); the model itself with every switch code 0 (z = 0 everywhere, no model needed); the
+//               ablations of paper Table 5 with
 //               --ablation-no-rhythm M2 / --ablation-no-reg M3 (models trained with `freemo train --no-rhythm-loss` /
 //               `--no-reg-loss`); the ground truth itself, for reference
 //   metrics     LVD (arm-and-hand points, per clip and averaged), diversity (per clip, averaged; rows of one
@@ -59,7 +60,7 @@ namespace freemo::cli {
 namespace eval_cli {
 
 struct Settings {
-  std::string model, manifest, split = "test", output, no_rhythm, no_reg;
+  std::string model, manifest, split = "test", output, no_rhythm, no_reg, regression;
   std::size_t samples = 64;
   std::uint64_t seed = 0, metric_seed = 1;
   bool no_progress = false;
@@ -104,6 +105,7 @@ std::vector<Tensor<double>> generate_clips(const io::Checkpoint& ckpt, const std
     gopt.seed = s.seed;
     gopt.fps = card.fps;
     gopt.frames_per_chunk = T;
+    gopt.latent = card.latent;  // a model trained without its VAE keeps z = 0
     const Tensor<float> m =
         model::generate(params.net(), params.weights(), card.stats, features, rows, codes, initial, gopt);
     out.push_back(xt::cast<double>(m));
@@ -205,6 +207,13 @@ inline int run(const Settings& s) {
     ablations.push_back({"FreeMo without L_reg (ablation)", s.no_reg, "the model of --ablation-no-reg"});
   std::vector<io::Checkpoint> ablation_ckpts;
   for (const auto& a : ablations) ablation_ckpts.push_back(io::load_checkpoint(a.path));
+  std::optional<io::Checkpoint> regression;
+  if (!s.regression.empty()) {
+    regression = io::load_checkpoint(s.regression);
+    if (model::model_card<float>(*regression, s.regression).latent)
+      throw value_error("eval: --regression '" + s.regression + "' was trained with its VAE; the deterministic "
+                        "regression baseline is a model trained with `freemo train --no-vae`");
+  }
 
   // The clips: ground truth in localised units at the model's frame rate.
   const motion::Manifest manifest = motion::load_manifest(s.manifest);
@@ -252,7 +261,8 @@ inline int run(const Settings& s) {
   const Tensor<float> real = join(train_windows);
   const Tensor<double> real_d = xt::cast<double>(real);
 
-  const std::size_t jobs = clips.size() * (2 + ablations.size()) + 7 + ablations.size();
+  const std::size_t models = 2 + ablations.size() + (regression ? 1 : 0);
+  const std::size_t jobs = clips.size() * models + 5 + models;
   ProgressBar bar("eval", jobs, "jobs/s", !s.no_progress);
   std::size_t done = 0;
   auto tick = [&](const std::string& what) { bar.update(++done, what); };
@@ -266,9 +276,14 @@ inline int run(const Settings& s) {
     return m;
   };
   rows.push_back({"FreeMo", "the model: " + s.model, gen(ckpt, s.model, false), {}});
-  rows.push_back({"Deterministic regression (FreeMo, all codes 0)",
-                  "the same model generated with every switch code 0, i.e. z = 0 everywhere: the model without its "
-                  "VAE sampling at inference (not a separately trained regressor)",
+  if (regression)
+    rows.push_back({"Deterministic regression (FreeMo without its VAE)",
+                    "the model of --regression, trained with `freemo train --no-vae` (z = 0 at every chunk, no "
+                    "L_vae): " + s.regression,
+                    gen(*regression, s.regression, false),
+                    {}});
+  rows.push_back({"FreeMo, all codes 0 (z = 0)",
+                  "the model generated with every switch code 0: z = 0 everywhere, G_r added at every chunk",
                   gen(ckpt, s.model, true),
                   {}});
   for (std::size_t a = 0; a < ablations.size(); ++a)
@@ -375,9 +390,13 @@ inline int run(const Settings& s) {
       "classifier trained against the training split's real windows; 0.5 = indistinguishable"};
   const std::string text = ext == ".json" ? report.dump(2) + "\n" : markdown(report);
   io::write_file_atomically(s.output, text);
+  const auto lvd_of = [&](const std::string& method) {
+    for (const auto& r : report["rows"])
+      if (r["method"] == method) return fmt(r["lvd"]);
+    return std::string("–");
+  };
   std::cout << "wrote " << s.output << ": " << clips.size() << " clips, " << rows.size() << " rows; FreeMo LVD "
-            << fmt(report["rows"][0]["lvd"]) << ", Mean Velocity LVD "
-            << fmt(report["rows"][3 + ablations.size()]["lvd"]) << "\n";
+            << lvd_of("FreeMo") << ", Mean Velocity LVD " << lvd_of("Mean Velocity") << "\n";
   return 0;
 }
 
@@ -396,6 +415,8 @@ inline Command add_eval(CLI::App& app) {
                                                    "(default 1: keep it for comparable numbers)");
   cmd->add_option("--ablation-no-rhythm", s->no_rhythm, "A model trained with --no-rhythm-loss: adds its row");
   cmd->add_option("--ablation-no-reg", s->no_reg, "A model trained with --no-reg-loss: adds its row");
+  cmd->add_option("--regression", s->regression,
+                  "A model trained with --no-vae: adds the deterministic regression baseline's row");
   cmd->add_flag("--no-progress", s->no_progress, "No progress bar");
   cmd->add_option("-o,--output", s->output, "The report: REPORT.md (tables) or REPORT.json")->required();
   return {cmd, [s] { return eval_cli::run(*s); }};

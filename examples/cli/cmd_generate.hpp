@@ -125,6 +125,7 @@ int run(const Settings& s, const io::Checkpoint& ckpt, const std::string& model_
   gopt.seed = s.seed;
   gopt.fps = card.fps;
   gopt.frames_per_chunk = card.frames_per_chunk;
+  gopt.latent = card.latent;  // a model trained without its VAE keeps z = 0
   const std::size_t rows = audio::feature_frames_per_motion_frame(fopt, card.fps);
   const Tensor<float> motion =
       model::generate(params.net(), params.weights(), card.stats, features, rows, codes, initial, gopt);

@@ -37,6 +37,7 @@ struct Settings {
   double label_scale = 0;  ///< > 0: auto_label's length and speed thresholds times this, for every clip
   bool resume = false, no_progress = false, slim = false;
   bool no_rhythm_loss = false, no_reg_loss = false;  ///< ablations (paper Table 5): L_r / L_reg weight 0
+  bool no_vae = false;  ///< the deterministic regression baseline (paper Table 1): the model without its VAE
   CLI::App* cmd = nullptr;
 };
 
@@ -56,6 +57,7 @@ inline std::map<std::string, std::string> run_metadata(const Settings& s, std::s
   // The ablations and the label scale, only when used (files of runs without them stay as they were).
   if (s.no_rhythm_loss) m["train.no_rhythm_loss"] = "1";
   if (s.no_reg_loss) m["train.no_reg_loss"] = "1";
+  if (s.no_vae) m["train.no_vae"] = "1";
   if (s.label_scale > 0) m["train.label_scale"] = num(s.label_scale);
   return m;
 }
@@ -93,6 +95,7 @@ inline void adopt_run_options(Settings& s, const std::map<std::string, std::stri
   };
   flag("train.no_rhythm_loss", "--no-rhythm-loss", s.no_rhythm_loss);
   flag("train.no_reg_loss", "--no-reg-loss", s.no_reg_loss);
+  flag("train.no_vae", "--no-vae", s.no_vae);
   if (auto it = meta.find("train.label_scale"); it != meta.end()) {
     const double stored = std::stod(it->second);
     if (s.cmd->count("--label-scale") && s.label_scale != stored)
@@ -135,6 +138,8 @@ int run(Settings s) {
   // reconstruction regulariser).
   if (s.no_rhythm_loss) topt.loss.audio.weight = 0;
   if (s.no_reg_loss) topt.loss.recon_input.weight = 0;
+  // The deterministic regression baseline: z = 0 in both modes, no L_vae (model/freemo.hpp, Window::latent).
+  topt.latent = !s.no_vae;
 
   motion::DatasetOptions dopt;
   const std::string features = "psf_paper";  // the paper model's 13 x 100 MFCC chunk
@@ -177,20 +182,8 @@ int run(Settings s) {
   card.preset = s.preset;
   card.features = features;
   card.stats = data.stats();
-  {
-    // The mean training frame in localised units: the default initial pose of generation.
-    const std::size_t D = Net::pose_dim;
-    std::vector<double> sum(D, 0.0);
-    double frames = 0;
-    for (const auto& c : data.clips()) {
-      if (c.split != motion::Split::train) continue;
-      for (std::size_t f = 0; f < c.frames.shape()[0]; ++f)
-        for (std::size_t d = 0; d < D; ++d) sum[d] += c.frames(f, d);
-      frames += static_cast<double>(c.frames.shape()[0]);
-    }
-    card.mean_pose = Tensor<T>::from_shape({D});
-    for (std::size_t d = 0; d < D; ++d) card.mean_pose(d) = static_cast<T>(sum[d] / frames);
-  }
+  card.mean_pose = motion::mean_frame(data);  // the default initial pose of generation
+  card.latent = topt.latent;
   card.metadata = run_metadata(s, topt.shard_count());
   card.metadata["train.steps"] = std::to_string(s.steps);
 
@@ -274,6 +267,8 @@ inline Command add_train(CLI::App& app) {
                   "Multiply auto_label's length and speed thresholds by this for every clip (data whose hands move "
                   "less than the TED speakers')");
   cmd->add_flag("--no-reg-loss", s->no_reg_loss, "Ablation: train without L_reg (its weight 0; paper Table 5)");
+  cmd->add_flag("--no-vae", s->no_vae,
+                "Baseline: the model with its VAE removed (z = 0 at every chunk, no L_vae), a deterministic regression");
   cmd->add_flag("--slim", s->slim, "Write the final model without the optimiser state (smaller; cannot be resumed)");
   return {cmd, [s] {
             train_cli::Settings settings = *s;

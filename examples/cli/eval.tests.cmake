@@ -1,9 +1,11 @@
 # Tests of `freemo eval` (cmd_eval.hpp) on the project's fixture dataset (tests/fixtures/dataset: clip_a training,
 # clip_c test, 120 frames with 1.96 s of speech: 2 chunks) with the 4-step small model of train.tests.cmake
-# (fixture cli_trained), and of `freemo train --no-rhythm-loss / --no-reg-loss`.
-#   cli.eval.md / .md_table   the Markdown report: every row; the deterministic baseline (all codes 0) has
-#                             diversity below 1e-5 (its samples are identical up to the rounding of batched rows)
+# (fixture cli_trained), and of `freemo train --no-rhythm-loss / --no-reg-loss / --no-vae`.
+#   cli.eval.md / .md_table   the Markdown report: every row; the model with all codes 0 has diversity below 1e-5
+#                             (its samples are identical up to the rounding of batched rows)
 #   cli.eval.json             the JSON report with both ablation rows
+#   cli.eval.regression       --regression with a model trained with --no-vae: its row, diversity below 1e-5 though
+#                             the switch has a 1 (z = 0 at every chunk); a model with its VAE is refused
 #   cli.eval.keyword          a .TextGrid next to the audio selects the keyword switch
 #   cli.eval.refuses.*        bad options and manifests
 # Included by examples/CMakeLists.txt (FREEMO_CLI: the program's target; FREEMO_SOURCE_DIR: the repository root).
@@ -26,7 +28,7 @@ set_tests_properties(cli.eval.md PROPERTIES FIXTURES_REQUIRED cli_trained FIXTUR
                      PASS_REGULAR_EXPRESSION "wrote [^\n]*eval\\.md: 1 clips, 6 rows; FreeMo LVD [0-9.e-]+, Mean Velocity LVD [0-9.e-]+")
 add_test(NAME cli.eval.md_table COMMAND ${CMAKE_COMMAND} -E cat ${_dir}/eval.md)
 set_tests_properties(cli.eval.md_table PROPERTIES FIXTURES_REQUIRED cli_eval_md
-                     PASS_REGULAR_EXPRESSION "switch prosody [01][01], [^\n]*\n.*\\| FreeMo \\| [0-9.e+-]+ \\| [0-9.e+-]+ \\| [0-9.e+-]+ \\| [0-9.e+-]+ \\| [0-9.e+-]+ \\| [0-9.e+-]+ \\|\n\\| Deterministic regression \\(FreeMo, all codes 0\\) \\| [0-9.e+-]+ \\| (0|[0-9.]+e-(0[6-9]|[1-9][0-9])) \\|.*\n\\| Last-step Velocity \\| [0-9.e+-]+ \\| – \\|.*\n\\| Mean Velocity \\|.*\n\\| Random real window \\(training split\\) \\|.*\n\\| Ground truth \\(reference\\) \\|")
+                     PASS_REGULAR_EXPRESSION "switch prosody [01][01], [^\n]*\n.*\\| FreeMo \\| [0-9.e+-]+ \\| [0-9.e+-]+ \\| [0-9.e+-]+ \\| [0-9.e+-]+ \\| [0-9.e+-]+ \\| [0-9.e+-]+ \\|\n\\| FreeMo, all codes 0 \\(z = 0\\) \\| [0-9.e+-]+ \\| (0|[0-9.]+e-(0[6-9]|[1-9][0-9])) \\|.*\n\\| Last-step Velocity \\| [0-9.e+-]+ \\| – \\|.*\n\\| Mean Velocity \\|.*\n\\| Random real window \\(training split\\) \\|.*\n\\| Ground truth \\(reference\\) \\|")
 add_test(NAME cli.eval.json COMMAND ${FREEMO_CLI} eval ${_common} --manifest ${_manifest} --ablation-no-rhythm ${_model}
                                     --ablation-no-reg ${_model} -o ${_dir}/eval.json)
 set_tests_properties(cli.eval.json PROPERTIES FIXTURES_REQUIRED cli_trained FIXTURES_SETUP cli_eval_json
@@ -42,11 +44,28 @@ add_test(NAME cli.eval.keyword_codes COMMAND ${CMAKE_COMMAND} -E cat ${_dir}/kw/
 set_tests_properties(cli.eval.keyword_codes PROPERTIES FIXTURES_REQUIRED cli_eval_kw
                      PASS_REGULAR_EXPRESSION "switch keyword \\(speech\\.TextGrid\\) 101")
 
+# The deterministic regression baseline: a model trained without its VAE, its row in the report.
+add_test(NAME cli.train.no_vae COMMAND ${FREEMO_CLI} train --manifest ${_manifest} --preset small --batch 4 --steps 2
+                                       --threads 1 --no-progress --no-vae -o ${_dir}/regression.freemo)
+set_tests_properties(cli.train.no_vae PROPERTIES FIXTURES_SETUP cli_regression
+                     PASS_REGULAR_EXPRESSION "wrote [^\n]*regression\\.freemo \\(step 2\\)")
+add_test(NAME cli.train.no_vae_recorded COMMAND ${FREEMO_CLI} inspect ${_dir}/regression.freemo)
+set_tests_properties(cli.train.no_vae_recorded PROPERTIES FIXTURES_REQUIRED cli_regression
+                     PASS_REGULAR_EXPRESSION "freemo\\.latent = off.*train\\.no_vae = 1")
+add_test(NAME cli.eval.regression COMMAND ${FREEMO_CLI} eval ${_common} --manifest ${_manifest}
+                                          --regression ${_dir}/regression.freemo -o ${_dir}/regression.md)
+set_tests_properties(cli.eval.regression PROPERTIES FIXTURES_REQUIRED "cli_trained;cli_regression"
+                     FIXTURES_SETUP cli_eval_regression PASS_REGULAR_EXPRESSION "1 clips, 7 rows")
+add_test(NAME cli.eval.regression_row COMMAND ${CMAKE_COMMAND} -E cat ${_dir}/regression.md)
+set_tests_properties(cli.eval.regression_row PROPERTIES FIXTURES_REQUIRED cli_eval_regression
+                     PASS_REGULAR_EXPRESSION "switch prosody (1[01]|01), [^\n]*\n.*\\| Deterministic regression \\(FreeMo without its VAE\\) \\| [0-9.e+-]+ \\| (0|[0-9.]+e-(0[6-9]|[1-9][0-9])) \\|")
+
 foreach(_bad "extension;--manifest ${_manifest} -o ${_dir}/x.txt;-o must end in \\.md or \\.json"
              "split;--manifest ${_manifest} --split later -o ${_dir}/x.md;unknown --split 'later'"
              "no_test;--manifest ${_dir}/no_test.txt -o ${_dir}/x.md;has no clip in the test split"
              "no_train;--manifest ${_dir}/no_train.txt -o ${_dir}/x.md;has no training clip"
              "samples;--manifest ${_manifest} --samples 0 -o ${_dir}/x.md;--samples must be positive"
+             "regression_with_vae;--manifest ${_manifest} --regression ${_model} -o ${_dir}/x.md;was trained with its VAE"
              "not_a_model;--manifest ${_manifest} --ablation-no-reg ${FREEMO_SOURCE_DIR}/LICENSE -o ${_dir}/x.md;not a freemo checkpoint")
   list(GET _bad 0 _name)
   list(GET _bad 1 _args)

@@ -25,7 +25,7 @@ decltype(auto) with_preset(const std::string& name, F&& f) {
 
 /// The bundled model: $FREEMO_MODEL if set, else <prefix>/share/freemo/freemo-small.freemo next to an installed
 /// program, else the source tree's examples/bundled/freemo-small.freemo.
-inline std::filesystem::path bundled_model(const char* argv0 = nullptr) {
+inline std::filesystem::path bundled_model() {
   namespace fs = std::filesystem;
   if (const char* env = std::getenv("FREEMO_MODEL"); env && *env) return env;
   std::error_code ec;
@@ -34,7 +34,6 @@ inline std::filesystem::path bundled_model(const char* argv0 = nullptr) {
     const fs::path installed = exe.parent_path().parent_path() / "share" / "freemo" / "freemo-small.freemo";
     if (fs::exists(installed, ec)) return installed;
   }
-  (void)argv0;
   const fs::path source = FREEMO_BUNDLED_MODEL;
   if (!source.empty() && fs::exists(source, ec)) return source;
   throw value_error("no bundled model found (set FREEMO_MODEL or give --model M)");

@@ -30,6 +30,8 @@ enum class Mode { zero = 0, trans = 1 };
 
 /// One batch of training windows: M_{i-1}, M_i (B, P, T), their confidences (empty: all ones), the audio chunk of
 /// M_i (B, A, La; needed in zero mode) and the reparameterisation noise eps (B, L) (empty: drawn from ctx.seed).
+/// `latent = false` trains the model with its VAE removed (the deterministic regression baseline of paper Table 1):
+/// z = 0 in trans windows too and no L_vae in either mode, so the posterior gets no gradient.
 template <class T>
 struct Window {
   Tensor<T> history;
@@ -37,6 +39,7 @@ struct Window {
   Tensor<T> confidence;
   Tensor<T> audio;
   Tensor<T> noise;
+  bool latent = true;
 };
 
 /// What a training forward produced.
@@ -150,7 +153,7 @@ struct FreeMo {
     detail::take_columns(out.e_history, content_dim, style_dim, ws.his_style);
     detail::take_columns(out.e_future, content_dim, style_dim, ws.fut_style);
     post.forward(ctx.child(2), post_w(w), ws.his_style, ws.fut_style, out.mu, out.logvar, ws.post);
-    if (trans) {
+    if (trans && in.latent) {
       if (in.noise.dimension() != 0 && in.noise.size() != 0) {
         require_same_shape(who, "noise", in.noise, "mu", out.mu);
         ws.eps = in.noise;
@@ -191,7 +194,7 @@ struct FreeMo {
     const bool trans = mode == Mode::trans;
     LossTerms L;
     L.w_rec = opt.keypoint.at(step);
-    L.w_vae = trans ? opt.kl.at(step) : opt.zero_latent.at(step);
+    L.w_vae = !in.latent ? 0.0 : trans ? opt.kl.at(step) : opt.zero_latent.at(step);
     L.w_rhythm = trans ? 0.0 : opt.audio.at(step);
     L.w_reg = opt.recon_input.at(step);
     L.w_velocity = opt.velocity.at(step);
@@ -228,7 +231,7 @@ struct FreeMo {
   /// forward_pass with the same workspace; ACCUMULATES into grads.
   void backward_pass(Weights<T> w, Mode mode, const Window<T>& in, const Outputs<T>& out, const LossGradients<T>& g,
                      T* grads, Workspace& ws) const {
-    const bool trans = mode == Mode::trans;
+    const bool trans = mode == Mode::trans, sampled = trans && in.latent;
     const auto& enc = pose.encoder;
     const auto& post = pose.posterior;
     const auto& lat = pose.latent_decoder;
@@ -237,10 +240,10 @@ struct FreeMo {
     if (!trans) gr.backward(gr_w(w), grads + rhythm_offset, in.audio, out.rhythm, g.rhythm, nullptr, ws.gr);
     dec.backward(dec_w(w), grads + PoseBranch::off[3], g.prediction, ws.g_code, ws.dec);
     T* lat_g = grads + PoseBranch::off[2];
-    lat.backward(lat_w(w), lat_g, ws.g_code, trans ? &ws.g_z : nullptr, &ws.g_e_his, ws.lat);
+    lat.backward(lat_w(w), lat_g, ws.g_code, sampled ? &ws.g_z : nullptr, &ws.g_e_his, ws.lat);
     ws.g_mu = g.mu;
     ws.g_logvar = g.logvar;
-    if (trans) {
+    if (sampled) {
       nn::reparameterize_backward(out.mu, out.logvar, ws.eps, ws.g_z, &ws.g_mu2, &ws.g_logvar2);
       as_vector(ws.g_mu) += as_vector(ws.g_mu2);
       as_vector(ws.g_logvar) += as_vector(ws.g_logvar2);
@@ -262,12 +265,13 @@ struct FreeMo {
 
   /// One inference step (official evaluate / infer_on_audio): from the previous chunk (B, P, T) predict the next
   /// `steps` frames; trans: z ~ prior from `rng`, zero: z = 0 plus G_r(audio (B, A, La)). Dropout off.
+  /// `latent = false` (a model trained without its VAE, Window::latent): z = 0 in trans mode too.
   void predict(Weights<T> w, Mode mode, const Tensor<T>& previous, const Tensor<T>& audio, std::size_t steps,
-               Rng& rng, Tensor<T>& motion, Workspace& ws) const {
+               Rng& rng, Tensor<T>& motion, Workspace& ws, bool latent = true) const {
     const Context ctx{};
     Tensor<T> e, z;
     pose.encoder.forward(ctx, enc_w(w), previous, e, ws.enc_his);
-    if (mode == Mode::trans) {
+    if (mode == Mode::trans && latent) {
       pose.prior.sample(z, e.shape()[0], rng);
     } else {
       z = Tensor<T>::from_shape({e.shape()[0], latent_dim});

@@ -36,6 +36,7 @@ struct GenerateOptions {
   std::uint64_t seed = 0;     ///< seeds the prior's draws
   std::size_t frames_per_chunk = 25;  ///< T: frames of one chunk (1 s at 25 fps)
   double fps = 25;            ///< motion frame rate (the features must have a whole number of rows per frame)
+  bool latent = true;         ///< false: z = 0 at c = 1 too (a model trained without its VAE, TrainOptions::latent)
 };
 
 namespace generate_detail {
@@ -116,7 +117,7 @@ class Generator {
     if (code != 0 && code != 1) throw value_error("generate: switch code " + std::to_string(code) + " (not 0 or 1)");
     const Mode mode = code ? Mode::trans : Mode::zero;
     Tensor<T> motion;
-    net_->predict(w_, mode, prev_, audio, opt_.frames_per_chunk, rng_, motion, ws_);
+    net_->predict(w_, mode, prev_, audio, opt_.frames_per_chunk, rng_, motion, ws_, opt_.latent);
     prev_ = motion;
     ++done_;
     const std::size_t B = opt_.samples, L = opt_.frames_per_chunk;

@@ -60,6 +60,7 @@ struct TrainOptions {
   LossOptions loss = paper_loss_options();
   std::size_t validation_batches = 4;  ///< batches of each mode in a validation pass (fixed, seeded)
   bool dropout = true;             ///< false: the layers run in evaluation mode during training (no Dropout masks)
+  bool latent = true;              ///< false: the model with its VAE removed, a deterministic regression (Window::latent)
 
   void validate() const {
     if (batch == 0) throw value_error("TrainOptions: batch must be positive");
@@ -259,14 +260,17 @@ class Trainer {
                              train_detail::describe_terms(r.zero) + "); the model is left as it was before the step");
     sum_gradients();
     std::span<T> g = model_.gradients();
-    double norm = 0;
-    for (T v : g) norm += static_cast<double>(v) * static_cast<double>(v);
-    norm = std::sqrt(norm);
+    double norm = 0;  // before clipping (clip_grad_norm measures it as it clips)
+    if (opt_.clip_norm > 0) {
+      norm = optim::clip_grad_norm(g, opt_.clip_norm);
+    } else {
+      for (T v : g) norm += static_cast<double>(v) * static_cast<double>(v);
+      norm = std::sqrt(norm);
+    }
     r.grad_norm = norm;
     if (!std::isfinite(norm))
       throw non_finite_error("training step " + std::to_string(k + 1) + ": the gradient norm is not finite; the "
                              "model is left as it was before the step");
-    if (opt_.clip_norm > 0) optim::clip_grad_norm(g, opt_.clip_norm);
     adam_.step(model_.parameters(), std::span<const T>(g));
     if (opt_.lr_step > 0) sched_.step(adam_);
     ++step_;
@@ -275,7 +279,8 @@ class Trainer {
   }
 
   /// Mean losses over `validation_batches` fixed batches of each mode of the validation split (the same batches, the
-  /// same noise at every call; Dropout off; the loss weights of the next training step). nullopt when the split lacks windows of either label.
+  /// same noise at every call; Dropout off; the loss weights of the next training step). nullopt when the split
+  /// lacks windows of either label.
   std::optional<ValidationReport> validate() {
     const std::size_t nt = data_.windows(motion::Split::val, 1).size(),
                       nz = data_.windows(motion::Split::val, 0).size();
@@ -358,7 +363,8 @@ class Trainer {
     whole.confidence = batch.conf;
     whole.audio = batch.audio;
     whole.noise = Tensor<T>();
-    if (mode == Mode::trans) {
+    whole.latent = opt_.latent;
+    if (mode == Mode::trans && opt_.latent) {
       Rng rng(train_detail::derive(opt_.seed, k, 0x4e4f4953ULL /* "NOIS" */));
       whole.noise = nn::standard_normal<T>({B, Net::latent_dim}, rng);
     }
@@ -375,6 +381,7 @@ class Trainer {
       w.confidence = train_detail::rows(whole.confidence, a, b);
       w.audio = train_detail::rows(whole.audio, a, b);
       w.noise = train_detail::rows(whole.noise, a, b);
+      w.latent = whole.latent;
     }
   }
 

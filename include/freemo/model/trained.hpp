@@ -4,7 +4,8 @@
 // keeps the statistics in a separate norm_stats.npy next to ckpt-*.pth; one file cannot be separated from them.
 //
 // Metadata keys: "freemo.preset" (small | paper | a user's name), "freemo.features" (an audio::MfccOptions preset
-// name), "freemo.fps", "freemo.frames_per_chunk", plus whatever the caller adds (the training command, say).
+// name), "freemo.fps", "freemo.frames_per_chunk", "freemo.latent" = "off" for a model trained without its VAE
+// (TrainOptions::latent; absent: on), plus whatever the caller adds (the training command, say).
 // Extra tensors: "norm_stats.*" (motion::NormStats), "freemo.mean_pose" (D,) in localised units.
 #pragma once
 
@@ -31,6 +32,7 @@ struct ModelCard {
   std::size_t frames_per_chunk = 25;
   motion::NormStats<T> stats;        ///< z-score statistics of the training data
   Tensor<T> mean_pose;               ///< (D,) mean training frame in localised units (the default initial pose)
+  bool latent = true;                ///< false: trained without its VAE, so generation keeps z = 0 (GenerateOptions)
   std::map<std::string, std::string> metadata;  ///< everything in the file's metadata
 
   [[nodiscard]] audio::MfccOptions feature_options() const { return audio::MfccOptions::preset(features); }
@@ -56,6 +58,10 @@ io::Checkpoint make_trained_checkpoint(const Parameters<Net>& model, const Model
   meta["freemo.features"] = card.features;
   meta["freemo.fps"] = motion::norm_detail::num(card.fps);
   meta["freemo.frames_per_chunk"] = std::to_string(card.frames_per_chunk);
+  if (card.latent)
+    meta.erase("freemo.latent");
+  else
+    meta["freemo.latent"] = "off";
   std::vector<io::StoredTensor> extra = card.stats.to_stored_tensors();
   extra.push_back(io::StoredTensor::from("freemo.mean_pose", io::TensorKind::extra, Shape{Net::pose_dim},
                                          std::span<const T>(card.mean_pose.data(), card.mean_pose.size())));
@@ -94,6 +100,11 @@ ModelCard<T> model_card(const io::Checkpoint& ckpt, std::string_view source = "c
     throw format_error(where + ": bad model metadata (" + e.what() + ")");
   }
   if (!(c.fps > 0) || c.frames_per_chunk == 0) throw format_error(where + ": bad fps or frames_per_chunk in metadata");
+  if (auto it = ckpt.metadata.find("freemo.latent"); it != ckpt.metadata.end()) {
+    if (it->second != "off" && it->second != "on")
+      throw format_error(where + ": bad 'freemo.latent' in metadata ('" + it->second + "'; on or off)");
+    c.latent = it->second == "on";
+  }
   c.stats = motion::norm_stats_from_checkpoint<T>(ckpt, "norm_stats.", where);
   const io::StoredTensor* mp = nullptr;
   for (const auto& t : ckpt.tensors)

@@ -660,6 +660,25 @@ void shuffle(std::vector<V>& v, Rng& rng) {
   for (std::size_t i = v.size(); i > 1; --i) std::swap(v[i - 1], v[uniform_index(rng, i)]);
 }
 
+/// The mean frame (D,) over every frame of the clips of `split`, in their localised units (FreeMo's default initial
+/// pose for generation: the training mean pose). value_error when the split has no frame.
+template <class T>
+Tensor<T> mean_frame(const Dataset<T>& data, Split split = Split::train) {
+  const std::size_t D = data.dims();
+  std::vector<double> sum(D, 0.0);
+  double frames = 0;
+  for (const auto& c : data.clips()) {
+    if (c.split != split) continue;
+    for (std::size_t f = 0; f < c.frames.shape()[0]; ++f)
+      for (std::size_t d = 0; d < D; ++d) sum[d] += c.frames(f, d);
+    frames += static_cast<double>(c.frames.shape()[0]);
+  }
+  if (frames == 0) throw value_error(std::string("mean_frame: the ") + split_name(split) + " split has no frame");
+  Tensor<T> m = Tensor<T>::from_shape({D});
+  for (std::size_t d = 0; d < D; ++d) m(d) = static_cast<T>(sum[d] / frames);
+  return m;
+}
+
 /// One epoch of the official balanced sampling (see the top of this header).
 struct EpochPlan {
   std::size_t batch = 0;
