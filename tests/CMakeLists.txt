@@ -65,6 +65,9 @@ set(FREEMO_TEST_PROGRAMS_RUN_ELSEWHERE test_synthetic_data)
 foreach(_src IN LISTS _freemo_test_sources)
   get_filename_component(_name "${_src}" NAME_WE)
   if(_name IN_LIST FREEMO_TEST_PROGRAMS_RUN_ELSEWHERE)
+    if(NOT FREEMO_BUILD_EXAMPLES)  # nothing runs it then
+      continue()
+    endif()
     add_executable(${_name} "${_src}")
     target_link_libraries(${_name} PRIVATE freemo_test_main)
     target_compile_definitions(${_name} PRIVATE FREEMO_GOLDEN_DIR="${FREEMO_GOLDEN_DIR}"

@@ -1,6 +1,9 @@
 #!/usr/bin/env bash
-# Builds and runs the whole test suite twice: a Release build (with the benchmarks and examples, so they are known
-# to compile) and an AddressSanitizer + UndefinedBehaviorSanitizer build. Build trees: build/ and build-sanitize/.
+# Builds and runs the whole test suite in a Release build (with the benchmarks and examples, so they are known to
+# compile, and the command-line tests), then builds and runs the kit's unit tests (tests/) again under
+# AddressSanitizer + UndefinedBehaviorSanitizer. The sanitizer pass leaves out the command-line program and its tests:
+# they exercise the same headers the unit tests do, and compiling the program's ten translation units a second time,
+# instrumented, would take a third of the whole command. Build trees: build/ and build-sanitize/.
 # Usage: bash tests/run.sh            (from the repository root; needs the packages of install-deps.sh)
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -21,5 +24,6 @@ run_suite() {
 
 run_suite build -DCMAKE_BUILD_TYPE=Release
 ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
-  run_suite build-sanitize -DCMAKE_BUILD_TYPE=Release -DFREEMO_SANITIZE=ON -DFREEMO_BUILD_BENCHMARKS=OFF
-echo "== all tests passed in both configurations"
+  run_suite build-sanitize -DCMAKE_BUILD_TYPE=Release -DFREEMO_SANITIZE=ON -DFREEMO_BUILD_BENCHMARKS=OFF \
+  -DFREEMO_BUILD_EXAMPLES=OFF
+echo "== all tests passed: the whole suite in Release, the unit tests under the sanitizers"

@@ -138,6 +138,30 @@ TEST_CASE("training is bitwise deterministic and independent of the thread count
   CHECK(params_of(model) != a);
 }
 
+TEST_CASE("without the VAE (latent = false) the posterior stays as initialised and the rest trains") {
+  Parameters<TinyFreeMo> model(TinyFreeMo{}, 3);
+  const std::vector<float> before = params_of(model);
+  TrainOptions o = tiny_options(2);
+  o.latent = false;
+  Trainer<TinyFreeMo> t(model, data(), o);
+  StepReport r;
+  for (int i = 0; i < 3; ++i) r = t.step();
+  CHECK(r.trans.w_vae == 0);
+  CHECK(r.zero.w_vae == 0);
+  std::size_t posterior = 0, changed_elsewhere = 0;
+  for (const auto& info : model.table().parameters)
+    for (std::size_t i = info.offset; i < info.offset + info.size(); ++i) {
+      if (info.name.find("posterior.") != std::string::npos) {
+        ++posterior;
+        REQUIRE(model.parameters()[i] == before[i]);  // zero gradient: Adam leaves it exactly
+      } else if (model.parameters()[i] != before[i]) {
+        ++changed_elsewhere;
+      }
+    }
+  CHECK(posterior > 0);
+  CHECK(changed_elsewhere > 1000);
+}
+
 TEST_CASE("a resumed run ends at the uninterrupted run's model") {
   const int total = 5;  // crosses an epoch boundary (2 steps an epoch at batch 4)
   const auto straight = train_steps(2, 0, total);
