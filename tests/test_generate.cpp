@@ -9,7 +9,10 @@
 #include <limits>
 #include <vector>
 
+#include <xtensor/xview.hpp>
+
 #include "freemo/model/generate.hpp"
+#include "freemo/model/seam_smoothing.hpp"
 #include "tiny_freemo.hpp"
 
 using namespace freemo;
@@ -153,6 +156,51 @@ TEST_CASE("streaming generation equals offline, bit for bit, for any push sizes"
     CHECK(same);
     CHECK_THROWS_AS(sg.finish(), value_error);
   }
+}
+
+TEST_CASE("seam smoothing: the official draw_utils rule, by hand") {
+  // A step at the seam of frame 25: 0 before, 1 from it on. Smoothed frames 22..28 (t mod 25 in {22, 23, 24, 0, 1,
+  // 2, 3}, t in [10, F - 3)), each the mean of frames t-3..t+3 with the frames before t already smoothed:
+  //   t = 22: (0 x 6 + 1) / 7 = 1/7;  t = 23: (1/7 + 0 + 0 + 1 + 1) / 7 = 15/49;
+  //   t = 24: (1/7 + 15/49 + 0 + 1 + 1 + 1) / 7 = 169/343;  t = 25: (1/7 + 15/49 + 169/343 + 4) / 7 = 1695/2401.
+  Tensor<double> x = Tensor<double>::from_shape({32, 1});
+  for (std::size_t t = 0; t < 32; ++t) x(t, 0) = t < 25 ? 0.0 : 1.0;
+  const Tensor<double> y = smoothed_seams(x);
+  CHECK(y(22, 0) == doctest::Approx(1.0 / 7).epsilon(1e-14));
+  CHECK(y(23, 0) == doctest::Approx(15.0 / 49).epsilon(1e-14));
+  CHECK(y(24, 0) == doctest::Approx(169.0 / 343).epsilon(1e-14));
+  CHECK(y(25, 0) == doctest::Approx(1695.0 / 2401).epsilon(1e-14));
+  for (std::size_t t = 26; t <= 28; ++t) CHECK(y(t, 0) < 1.0);  // still pulled down by the smoothed frames before
+  for (std::size_t t : {0, 1, 2, 3, 9, 10, 21, 29, 30, 31}) CHECK(y(t, 0) == x(t, 0));
+  // Only frames with 3 frames after them: in 27 frames, 22 and 23 are smoothed, 24 is not.
+  Tensor<double> s27 = xt::view(x, xt::range(0, 27), xt::all());
+  smooth_seams(s27);
+  CHECK(s27(23, 0) == doctest::Approx(15.0 / 49).epsilon(1e-14));
+  CHECK(s27(24, 0) == 0.0);
+}
+
+TEST_CASE("seam smoothing: a straight line is unchanged, batches smooth each sample, bad input refused") {
+  Tensor<double> line = Tensor<double>::from_shape({3, 80, 2});
+  for (std::size_t s = 0; s < 3; ++s)
+    for (std::size_t t = 0; t < 80; ++t)
+      for (std::size_t d = 0; d < 2; ++d) line(s, t, d) = 0.5 * double(t) * double(s + 1) - double(d);
+  const Tensor<double> same = smoothed_seams(line);
+  for (std::size_t i = 0; i < line.size(); ++i) CHECK(same.data()[i] == doctest::Approx(line.data()[i]).epsilon(1e-12));
+  Tensor<float> step = Tensor<float>::from_shape({2, 60, 1});
+  for (std::size_t t = 0; t < 60; ++t) step(0, t, 0) = step(1, t, 0) = t < 50 ? 0.f : 2.f;
+  smooth_seams(step);
+  CHECK(step(0, 47, 0) == doctest::Approx(2.0 / 7).epsilon(1e-6));  // the seam at 50: frame 47 = 50 - 3
+  CHECK(step(1, 47, 0) == step(0, 47, 0));
+  CHECK(step(0, 22, 0) == 0.f);
+  Tensor<float> bad = Tensor<float>::from_shape({30});
+  CHECK_THROWS_AS(smooth_seams(bad), shape_error);
+  Tensor<float> nan = Tensor<float>::from_shape({30, 2});
+  nan.fill(0.f);
+  nan(5, 1) = std::numeric_limits<float>::quiet_NaN();
+  CHECK_THROWS_AS(smooth_seams(nan), value_error);
+  Tensor<float> ok = Tensor<float>::from_shape({30, 2});
+  CHECK_THROWS_AS(smooth_seams(ok, SeamSmoothingOptions{25, 0, 10}), value_error);
+  CHECK_THROWS_AS(smooth_seams(ok, SeamSmoothingOptions{25, 13, 13}), value_error);
 }
 
 TEST_CASE("generate: bad input is refused with a reason") {

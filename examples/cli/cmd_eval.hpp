@@ -19,6 +19,8 @@
 //               frames; the real side is the split's ground-truth windows cut every 5 frames, the generated side
 //               windows cut every 25 frames), quality (the fixed classifier protocol: the training split's real
 //               windows against the row's windows; 0.5 means indistinguishable from real)
+// With --smooth-seams every generated row's chunk seams are smoothed as the official visualisation does
+// (model/seam_smoothing.hpp) before any metric; the baselines and the ground truth are left as they are.
 // The report: a Markdown file of tables (.md) or one JSON object (.json), written atomically. A progress bar on
 // standard error (--no-progress to hide it).
 #pragma once
@@ -51,6 +53,7 @@
 #include "freemo/io/checkpoint.hpp"
 #include "freemo/model/checkpoint.hpp"
 #include "freemo/model/generate.hpp"
+#include "freemo/model/seam_smoothing.hpp"
 #include "freemo/model/switch.hpp"
 #include "freemo/model/trained.hpp"
 #include "freemo/motion/dataset.hpp"
@@ -64,6 +67,7 @@ struct Settings {
   std::size_t samples = 64;
   std::uint64_t seed = 0, metric_seed = 1;
   bool no_progress = false;
+  bool smooth_seams = false;  ///< every generated row's seams smoothed (model/seam_smoothing.hpp)
 };
 
 /// One evaluated clip: its ground truth, the audio, the switch codes the model gets.
@@ -106,8 +110,9 @@ std::vector<Tensor<double>> generate_clips(const io::Checkpoint& ckpt, const std
     gopt.fps = card.fps;
     gopt.frames_per_chunk = T;
     gopt.latent = card.latent;  // a model trained without its VAE keeps z = 0
-    const Tensor<float> m =
+    Tensor<float> m =
         model::generate(params.net(), params.weights(), card.stats, features, rows, codes, initial, gopt);
+    if (s.smooth_seams) model::smooth_seams(m, {.chunk = T});
     out.push_back(xt::cast<double>(m));
   }
   return out;
@@ -153,6 +158,8 @@ inline std::string markdown(const nlohmann::ordered_json& j) {
   o << "- model: `" << j["model"].get<std::string>() << "`\n- manifest: `" << j["manifest"].get<std::string>()
     << "`, split `" << j["split"].get<std::string>() << "`: " << j["clips"].size() << " clips\n- samples per clip: "
     << j["samples"] << ", generation seed " << j["seed"] << ", metric seed " << j["metric_seed"] << "\n";
+  if (j["seams_smoothed"].get<bool>())
+    o << "- the generated rows' chunk seams smoothed as the official visualisation (draw_utils `smooth`)\n";
   o << "- real training windows: " << j["real_train_windows"] << " (25 frames, every 5 frames)\n";
   for (const auto& c : j["clips"])
     o << "- clip " << c["name"].get<std::string>() << ": " << c["frames"] << " frames, switch "
@@ -329,6 +336,7 @@ inline int run(const Settings& s) {
   report["samples"] = s.samples;
   report["seed"] = s.seed;
   report["metric_seed"] = s.metric_seed;
+  report["seams_smoothed"] = s.smooth_seams;
   report["real_train_windows"] = real.shape()[0];
   report["fgd_encoder"] = {{"protocol", eval::fgd_protocol_name}, {"final_loss", ae.final_loss()}};
   report["clips"] = nlohmann::ordered_json::array();
@@ -417,6 +425,8 @@ inline Command add_eval(CLI::App& app) {
   cmd->add_option("--ablation-no-reg", s->no_reg, "A model trained with --no-reg-loss: adds its row");
   cmd->add_option("--regression", s->regression,
                   "A model trained with --no-vae: adds the deterministic regression baseline's row");
+  cmd->add_flag("--smooth-seams", s->smooth_seams,
+                "Smooth the seams of every generated row as the official visualisation does (draw_utils smooth)");
   cmd->add_flag("--no-progress", s->no_progress, "No progress bar");
   cmd->add_option("-o,--output", s->output, "The report: REPORT.md (tables) or REPORT.json")->required();
   return {cmd, [s] { return eval_cli::run(*s); }};

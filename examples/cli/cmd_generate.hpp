@@ -28,6 +28,7 @@
 #include "freemo/io/npy.hpp"
 #include "freemo/model/checkpoint.hpp"
 #include "freemo/model/generate.hpp"
+#include "freemo/model/seam_smoothing.hpp"
 #include "freemo/model/switch.hpp"
 #include "freemo/model/trained.hpp"
 #include "freemo/motion/json_motion.hpp"
@@ -42,6 +43,7 @@ struct Settings {
   std::string input, textgrid, switch_spec, initial, model, output;
   std::size_t samples = 64;
   std::uint64_t seed = 0;
+  bool smooth_seams = false;  ///< the official visualisation's seam smoothing (model/seam_smoothing.hpp)
 };
 
 /// The switch codes of `n` chunks as the options say; `what` describes them for the summary line.
@@ -127,8 +129,9 @@ int run(const Settings& s, const io::Checkpoint& ckpt, const std::string& model_
   gopt.frames_per_chunk = card.frames_per_chunk;
   gopt.latent = card.latent;  // a model trained without its VAE keeps z = 0
   const std::size_t rows = audio::feature_frames_per_motion_frame(fopt, card.fps);
-  const Tensor<float> motion =
+  Tensor<float> motion =
       model::generate(params.net(), params.weights(), card.stats, features, rows, codes, initial, gopt);
+  if (s.smooth_seams) model::smooth_seams(motion, {.chunk = card.frames_per_chunk});
 
   if (ext == ".npy") {
     io::save_npy(out, motion);
@@ -145,7 +148,8 @@ int run(const Settings& s, const io::Checkpoint& ckpt, const std::string& model_
   }
   std::cout << "wrote " << s.output << ": " << s.samples << " samples x " << motion.shape()[1] << " frames x "
             << Net::pose_dim << " (" << sound.duration() << " s of speech, " << n << " chunks, switch " << what
-            << ": " << model::codes_string(codes) << "; model " << model_path << ", seed " << s.seed << ")\n";
+            << ": " << model::codes_string(codes) << "; model " << model_path << ", seed " << s.seed
+            << (s.smooth_seams ? ", seams smoothed" : "") << ")\n";
   return 0;
 }
 
@@ -163,6 +167,8 @@ inline Command add_generate(CLI::App& app) {
   cmd->add_option("--samples", s->samples, "Sequences to generate (official 64)");
   cmd->add_option("--seed", s->seed, "Seed of the latent draws (and of bernoulli:P)");
   cmd->add_option("--model", s->model, "A model file from `freemo train` (default: the bundled model)");
+  cmd->add_flag("--smooth-seams", s->smooth_seams,
+                "Smooth the 7 frames around each chunk seam as the official visualisation does (draw_utils smooth)");
   cmd->add_option("-o,--output", s->output, "OUT.npy (float32 samples x frames x 108) or OUT.json")->required();
   return {cmd, [s] {
             const std::string path = s->model.empty() ? bundled_model().string() : s->model;

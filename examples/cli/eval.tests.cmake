@@ -7,6 +7,7 @@
 #   cli.eval.regression       --regression with a model trained with --no-vae: its row, diversity below 1e-5 though
 #                             the switch has a 1 (z = 0 at every chunk); a model with its VAE is refused
 #   cli.eval.keyword          a .TextGrid next to the audio selects the keyword switch
+#   cli.*.smooth_seams        --smooth-seams of eval (the report says so) and of generate (the summary line)
 #   cli.eval.refuses.*        bad options and manifests
 # Included by examples/CMakeLists.txt (FREEMO_CLI: the program's target; FREEMO_SOURCE_DIR: the repository root).
 set(_fx "${FREEMO_SOURCE_DIR}/tests/fixtures")
@@ -59,6 +60,19 @@ set_tests_properties(cli.eval.regression PROPERTIES FIXTURES_REQUIRED "cli_train
 add_test(NAME cli.eval.regression_row COMMAND ${CMAKE_COMMAND} -E cat ${_dir}/regression.md)
 set_tests_properties(cli.eval.regression_row PROPERTIES FIXTURES_REQUIRED cli_eval_regression
                      PASS_REGULAR_EXPRESSION "switch prosody (1[01]|01), [^\n]*\n.*\\| Deterministic regression \\(FreeMo without its VAE\\) \\| [0-9.e+-]+ \\| (0|[0-9.]+e-(0[6-9]|[1-9][0-9])) \\|")
+
+# The official visualisation's seam smoothing (its numbers: tests/test_generate.cpp).
+add_test(NAME cli.eval.smooth_seams COMMAND ${FREEMO_CLI} eval ${_common} --manifest ${_manifest} --smooth-seams
+                                            -o ${_dir}/smooth.md)
+set_tests_properties(cli.eval.smooth_seams PROPERTIES FIXTURES_REQUIRED cli_trained FIXTURES_SETUP cli_eval_smooth
+                     PASS_REGULAR_EXPRESSION "1 clips, 6 rows")
+add_test(NAME cli.eval.smooth_seams_noted COMMAND ${CMAKE_COMMAND} -E cat ${_dir}/smooth.md)
+set_tests_properties(cli.eval.smooth_seams_noted PROPERTIES FIXTURES_REQUIRED cli_eval_smooth
+                     PASS_REGULAR_EXPRESSION "chunk seams smoothed as the official visualisation")
+add_test(NAME cli.generate.smooth_seams COMMAND ${FREEMO_CLI} generate ${_fx}/audio/speech_a.wav --model ${_model}
+                                                --samples 2 --smooth-seams -o ${_dir}/smooth.npy)
+set_tests_properties(cli.generate.smooth_seams PROPERTIES FIXTURES_REQUIRED cli_trained
+                     PASS_REGULAR_EXPRESSION "wrote [^\n]*smooth\\.npy: 2 samples x 75 frames x 108 .*seams smoothed\\)")
 
 foreach(_bad "extension;--manifest ${_manifest} -o ${_dir}/x.txt;-o must end in \\.md or \\.json"
              "split;--manifest ${_manifest} --split later -o ${_dir}/x.md;unknown --split 'later'"
