@@ -114,6 +114,31 @@ TEST_CASE("quality classifier: separates different distributions, not one from i
   CHECK_THROWS_AS(SmallQ::evaluate(real, windows(3, 1)), shape_error);  // 2 train + 1 held out: too few
 }
 
+TEST_CASE("quality at a fixed window count (v2): the score no longer follows how many windows a row has") {
+  const auto real = windows(200, 11);
+  const auto many = windows(200, 21, 0.2), few = windows(10, 22, 0.2);  // one shifted distribution, two sizes
+  const auto v1_many = SmallQ::evaluate(real, many), v1_few = SmallQ::evaluate(real, few);
+  const auto v2_many = SmallQ::evaluate_at_count(real, many, 10), v2_few = SmallQ::evaluate_at_count(real, few, 10);
+  MESSAGE("v1: 200 windows " << v1_many.score << ", 10 windows " << v1_few.score << "; v2 at 10: " << v2_many.score
+                             << " and " << v2_few.score);
+  CHECK(v1_few.score - v1_many.score > 0.1);  // the confound v2 removes: the same motion, fewer windows, a higher v1 score
+  CHECK(std::abs(v2_many.score - v2_few.score) < 0.5 * (v1_few.score - v1_many.score));
+  CHECK(v2_many.score_min <= v2_many.score);
+  CHECK(v2_many.score <= v2_many.score_max);
+  CHECK(v2_many.repeats == 16);
+  CHECK(v2_many.count == 10);
+  // One repeat is the v1 protocol on the windows Rng(seed + 7919) draws, with the classifier seed.
+  const auto one = SmallQ::evaluate_at_count(real, many, 10, 1);
+  Rng draw(1 + 7919);
+  const auto order = permutation(draw, 200);
+  Tensor<float> drawn = Tensor<float>::from_shape({10, F, D});
+  for (std::size_t i = 0; i < 10; ++i) std::copy_n(many.data() + order[i] * F * D, F * D, drawn.data() + i * F * D);
+  CHECK(one.score == SmallQ::evaluate(real, drawn).score);
+  CHECK_THROWS_AS(SmallQ::evaluate_at_count(real, many, 3), value_error);
+  CHECK_THROWS_AS(SmallQ::evaluate_at_count(real, few, 11), value_error);
+  CHECK_THROWS_AS(SmallQ::evaluate_at_count(real, many, 10, 0), value_error);
+}
+
 TEST_CASE("protocol networks on the real TED poses tell speakers apart") {
   const fs::path dir = test::data_dir() / "ted" / "poses";
   if (!fs::exists(dir / "bill_initial.npy") || !fs::exists(dir / "keller_initial.npy")) {

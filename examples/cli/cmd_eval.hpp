@@ -17,8 +17,9 @@
 //               sequence have none), BeatAlign (shoulders, elbows and wrists against the speech onsets), FGD (the
 //               fixed autoencoder protocol trained on the training split's real 25-frame windows, cut every 5
 //               frames; the real side is the split's ground-truth windows cut every 5 frames, the generated side
-//               windows cut every 25 frames), quality (the fixed classifier protocol: the training split's real
-//               windows against the row's windows; 0.5 means indistinguishable from real)
+//               windows cut every 25 frames), quality (the fixed classifier protocol freemo-quality-v2: the training
+//               split's real windows against as many of the row's windows as the ground truth has, 16 repeats;
+//               0.5 means indistinguishable from real)
 // With --smooth-seams every generated row's chunk seams are smoothed as the official visualisation does
 // (model/seam_smoothing.hpp) before any metric; the baselines and the ground truth are left as they are.
 // The report: a Markdown file of tables (.md) or one JSON object (.json), written atomically. A progress bar on
@@ -165,15 +166,17 @@ inline std::string markdown(const nlohmann::ordered_json& j) {
     o << "- clip " << c["name"].get<std::string>() << ": " << c["frames"] << " frames, switch "
       << c["switch"].get<std::string>() << " " << c["codes"].get<std::string>() << ", " << c["audio_beats"]
       << " audio beats\n";
-  o << "\n| method | LVD ↓ | diversity | BeatAlign | FGD ↓ | quality (P(real)) | held-out acc. |\n"
-       "|---|---:|---:|---:|---:|---:|---:|\n";
+  o << "\n| method | LVD ↓ | diversity | BeatAlign | FGD ↓ | quality (P(real)) | held-out acc. | quality, all windows (v1) |\n"
+       "|---|---:|---:|---:|---:|---:|---:|---:|\n";
   for (const auto& r : j["rows"]) {
     const auto get = [&](const char* k) { return r.contains(k) ? r[k] : nlohmann::ordered_json(); };
     const auto q = r.contains("quality") ? r["quality"] : nlohmann::ordered_json::object();
+    const auto q1 = r.contains("quality_all_windows") ? r["quality_all_windows"] : nlohmann::ordered_json::object();
     o << "| " << r["method"].get<std::string>() << " | " << fmt(get("lvd")) << " | " << fmt(get("diversity")) << " | "
       << fmt(get("beat_align")) << " | " << fmt(get("fgd")) << " | "
       << fmt(q.contains("score") ? q["score"] : nlohmann::ordered_json()) << " | "
-      << fmt(q.contains("heldout_accuracy") ? q["heldout_accuracy"] : nlohmann::ordered_json()) << " |\n";
+      << fmt(q.contains("heldout_accuracy") ? q["heldout_accuracy"] : nlohmann::ordered_json()) << " | "
+      << fmt(q1.contains("score") ? q1["score"] : nlohmann::ordered_json()) << " |\n";
   }
   o << "\nPer clip (LVD / diversity / BeatAlign):\n\n| method |";
   for (const auto& c : j["clips"]) o << " " << c["name"].get<std::string>() << " |";
@@ -324,6 +327,10 @@ inline int run(const Settings& s) {
   for (const ClipInput& c : clips)
     if (c.gt.shape()[0] >= 25) gt_parts.push_back(windows(c.gt, 5));
   const Tensor<float> gt_windows = join(gt_parts);
+  // The quality score's window count: the ground truth's windows every 25 frames (what its own row holds).
+  std::size_t quality_count = 0;
+  for (const ClipInput& c : clips)
+    if (c.gt.shape()[0] >= 25) quality_count += windows(c.gt, 25).shape()[0];
 
   const auto pts = eval::arm_hand_points();
   const auto arms = arm_points();
@@ -373,14 +380,21 @@ inline int run(const Settings& s) {
     const Tensor<float> w = join(parts);
     j["windows"] = w.shape()[0];
     if (w.shape()[0] >= 2 && gt_windows.shape()[0] >= 2) j["fgd"] = ae.fgd(gt_windows, w);
-    if (w.shape()[0] >= 4 && real.shape()[0] >= 4) {
+    if (w.shape()[0] >= quality_count && quality_count >= 4 && real.shape()[0] >= 4) {
       eval::QualityTrainOptions qo;
       qo.seed = s.metric_seed;
-      const eval::QualityResult q = eval::QualityClassifier<>::evaluate(real, w, qo);
-      j["quality"] = {{"score", q.score}, {"heldout_accuracy", q.heldout_accuracy},
-                      {"heldout_real", q.heldout_real}, {"heldout_generated", q.heldout_generated}};
+      // v2 (the table): every row at the ground truth's window count, 16 repeats; v1 on all the row's windows too.
+      const eval::QualityAtCountResult q = eval::QualityClassifier<>::evaluate_at_count(real, w, quality_count, 16, qo);
+      const eval::QualityResult all = eval::QualityClassifier<>::evaluate(real, w, qo);
+      j["quality"] = {{"protocol", eval::quality_at_count_protocol_name}, {"score", q.score},
+                      {"score_min", q.score_min}, {"score_max", q.score_max},
+                      {"heldout_accuracy", q.heldout_accuracy}, {"windows", q.count}, {"repeats", q.repeats}};
+      j["quality_all_windows"] = {{"protocol", eval::quality_protocol_name}, {"score", all.score},
+                                  {"heldout_accuracy", all.heldout_accuracy}, {"heldout_generated",
+                                  all.heldout_generated}};
     } else {
-      j["quality_skipped"] = "the protocol needs at least 4 windows of 25 frames on each side (this row " +
+      j["quality_skipped"] = "the protocol needs at least " + std::to_string(std::max<std::size_t>(4, quality_count)) +
+                             " windows of 25 frames on the row's side and 4 real ones (this row " +
                              std::to_string(w.shape()[0]) + ", real " + std::to_string(real.shape()[0]) + ")";
     }
     if (!r.note.empty()) j["note"] = r.note;
@@ -394,8 +408,10 @@ inline int run(const Settings& s) {
       "BeatAlign: speed minima (+-3 frames) of shoulders, elbows and wrists against the speech onsets, sigma 0.1 s",
       "FGD (" + std::string(eval::fgd_protocol_name) + "): autoencoder trained on the training split's real windows; "
       "real side: the split's ground-truth windows every 5 frames; the row's side: its windows every 25 frames",
-      "quality (" + std::string(eval::quality_protocol_name) + "): mean P(real) on held-out windows of the row, "
-      "classifier trained against the training split's real windows; 0.5 = indistinguishable"};
+      "quality (" + std::string(eval::quality_at_count_protocol_name) + "): mean P(real) on held-out windows of the "
+      "row, classifier trained against the training split's real windows, at the ground truth's window count (" +
+      std::to_string(quality_count) + " windows drawn from the row, 16 repeats, mean); 0.5 = indistinguishable. "
+      "The JSON report also has the " + std::string(eval::quality_protocol_name) + " score on all the row's windows"};
   const std::string text = ext == ".json" ? report.dump(2) + "\n" : markdown(report);
   io::write_file_atomically(s.output, text);
   const auto lvd_of = [&](const std::string& method) {

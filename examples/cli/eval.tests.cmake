@@ -29,7 +29,7 @@ set_tests_properties(cli.eval.md PROPERTIES FIXTURES_REQUIRED cli_trained FIXTUR
                      PASS_REGULAR_EXPRESSION "wrote [^\n]*eval\\.md: 1 clips, 6 rows; FreeMo LVD [0-9.e-]+, Mean Velocity LVD [0-9.e-]+")
 add_test(NAME cli.eval.md_table COMMAND ${CMAKE_COMMAND} -E cat ${_dir}/eval.md)
 set_tests_properties(cli.eval.md_table PROPERTIES FIXTURES_REQUIRED cli_eval_md
-                     PASS_REGULAR_EXPRESSION "switch prosody [01][01], [^\n]*\n.*\\| FreeMo \\| [0-9.e+-]+ \\| [0-9.e+-]+ \\| [0-9.e+-]+ \\| [0-9.e+-]+ \\| [0-9.e+-]+ \\| [0-9.e+-]+ \\|\n\\| FreeMo, all codes 0 \\(z = 0\\) \\| [0-9.e+-]+ \\| (0|[0-9.]+e-(0[6-9]|[1-9][0-9])) \\|.*\n\\| Last-step Velocity \\| [0-9.e+-]+ \\| – \\|.*\n\\| Mean Velocity \\|.*\n\\| Random real window \\(training split\\) \\|.*\n\\| Ground truth \\(reference\\) \\|")
+                     PASS_REGULAR_EXPRESSION "switch prosody [01][01], [^\n]*\n.*\\| FreeMo \\| [0-9.e+-]+ \\| [0-9.e+-]+ \\| [0-9.e+-]+ \\| [0-9.e+-]+ \\| [0-9.e+-]+ \\| [0-9.e+-]+ \\| [0-9.e+-]+ \\|\n\\| FreeMo, all codes 0 \\(z = 0\\) \\| [0-9.e+-]+ \\| (0|[0-9.]+e-(0[6-9]|[1-9][0-9])) \\|.*\n\\| Last-step Velocity \\| [0-9.e+-]+ \\| – \\|.*\n\\| Mean Velocity \\|.*\n\\| Random real window \\(training split\\) \\|.*\n\\| Ground truth \\(reference\\) \\|")
 add_test(NAME cli.eval.json COMMAND ${FREEMO_CLI} eval ${_common} --manifest ${_manifest} --ablation-no-rhythm ${_model}
                                     --ablation-no-reg ${_model} -o ${_dir}/eval.json)
 set_tests_properties(cli.eval.json PROPERTIES FIXTURES_REQUIRED cli_trained FIXTURES_SETUP cli_eval_json

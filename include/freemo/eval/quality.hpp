@@ -13,11 +13,19 @@
 //   score     mean sigmoid(logit) over the held-out generated windows; also reported: the held-out accuracy
 //             (threshold 0.5, real and generated windows weighted equally)
 //
+// The score depends on how many generated windows there are: the more the classifier is trained on, the better it
+// tells them apart (on the ZEGGS take the same real test clip scores 0.98, 0.14 or 0.015 cut into 10, 46 or 226
+// windows). Rows of an evaluation are only comparable at one window count, so `evaluate_at_count` (protocol
+// freemo-quality-v2, used by `freemo eval`) runs the protocol above `repeats` (16) times on `count` windows drawn
+// without replacement from the generated ones (all of them when there are exactly `count`; freemo::Rng(seed + 7919
+// + r) draws them), with the classifier seed + r, and averages the scores and held-out accuracies.
+//
 // A classifier trained once (train()) can also be saved and applied to other generated windows
 // (probability_real()): then every window given is scored. Other sizes are template arguments; QualityClassifier<>
 // is the protocol's. A trained classifier is const and may be used from several threads.
 #pragma once
 
+#include <algorithm>
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
@@ -39,6 +47,7 @@
 namespace freemo::eval {
 
 inline constexpr const char* quality_protocol_name = "freemo-quality-v1";
+inline constexpr const char* quality_at_count_protocol_name = "freemo-quality-v2";
 
 struct QualityTrainOptions {
   std::size_t steps = 300;
@@ -57,6 +66,14 @@ struct QualityResult {
   double score = 0;              ///< mean P(real) on the held-out generated windows
   double heldout_accuracy = 0;   ///< balanced accuracy on the held-out windows
   std::size_t train_real = 0, train_generated = 0, heldout_real = 0, heldout_generated = 0;
+};
+
+/// The result of evaluate_at_count (freemo-quality-v2).
+struct QualityAtCountResult {
+  double score = 0;              ///< mean over the repeats of the v1 score
+  double score_min = 0, score_max = 0;
+  double heldout_accuracy = 0;   ///< mean over the repeats
+  std::size_t count = 0, repeats = 0;
 };
 
 template <std::size_t Frames = 25, std::size_t Dims = 108, std::size_t Hidden = 32, class T = float>
@@ -96,6 +113,39 @@ class QualityClassifier {
     res.train_real = tr.size(), res.train_generated = tg.size(), res.heldout_real = hr.size(),
     res.heldout_generated = hg.size();
     if (trained) *trained = std::move(c);
+    return res;
+  }
+
+  /// freemo-quality-v2 (top of this file): the v1 protocol `repeats` times on `count` of the generated windows.
+  static QualityAtCountResult evaluate_at_count(const Tensor<T>& real, const Tensor<T>& generated, std::size_t count,
+                                                std::size_t repeats = 16, const QualityTrainOptions& o = {}) {
+    const char* who = "freemo::eval::quality (at a window count)";
+    require_windows(who, "generated windows", generated, Frames, Dims, 4);
+    if (count < 4 || count > generated.shape()[0])
+      throw value_error(std::string(who) + ": the count " + std::to_string(count) + " must be >= 4 and at most the " +
+                        std::to_string(generated.shape()[0]) + " generated windows");
+    if (repeats == 0) throw value_error(std::string(who) + ": repeats must be >= 1");
+    QualityAtCountResult res;
+    res.count = count;
+    res.repeats = repeats;
+    res.score_min = 1;
+    const std::size_t n = generated.shape()[0], m = Frames * Dims;
+    Tensor<T> drawn = Tensor<T>::from_shape({count, Frames, Dims});
+    for (std::size_t r = 0; r < repeats; ++r) {
+      Rng draw(o.seed + 7919 + r);
+      const auto order = permutation(draw, n);
+      for (std::size_t i = 0; i < count; ++i)
+        std::copy_n(generated.data() + order[i] * m, m, drawn.data() + i * m);
+      QualityTrainOptions ro = o;
+      ro.seed = o.seed + r;
+      const QualityResult q = evaluate(real, drawn, ro);
+      res.score += q.score;
+      res.heldout_accuracy += q.heldout_accuracy;
+      res.score_min = std::min(res.score_min, q.score);
+      res.score_max = std::max(res.score_max, q.score);
+    }
+    res.score /= double(repeats);
+    res.heldout_accuracy /= double(repeats);
     return res;
   }
 
