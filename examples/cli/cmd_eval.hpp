@@ -64,8 +64,8 @@ namespace freemo::cli {
 namespace eval_cli {
 
 struct Settings {
-  std::string model, manifest, split = "test", output, no_rhythm, no_reg, regression;
-  std::size_t samples = 64;
+  std::string model, manifest, split = "test", output, no_rhythm, no_reg, regression, save_fgd_encoder;
+  std::size_t samples = 64, quality_repeats = 16;
   std::uint64_t seed = 0, metric_seed = 1;
   bool no_progress = false;
   bool smooth_seams = false;  ///< every generated row's seams smoothed (model/seam_smoothing.hpp)
@@ -202,6 +202,7 @@ inline int run(const Settings& s) {
   const std::string ext = fs::path(s.output).extension().string();
   if (ext != ".md" && ext != ".json") throw value_error("eval: -o must end in .md or .json, got '" + s.output + "'");
   if (s.samples == 0) throw value_error("eval: --samples must be positive");
+  if (s.quality_repeats == 0) throw value_error("eval: --quality-repeats must be positive");
   const std::optional<motion::Split> split = motion::parse_split(s.split);
   if (!split) throw value_error("eval: unknown --split '" + s.split + "' (train, val or test)");
 
@@ -322,6 +323,7 @@ inline int run(const Settings& s) {
   eval::FgdTrainOptions fo;
   fo.seed = s.metric_seed;
   const eval::FgdAutoencoder<> ae = eval::FgdAutoencoder<>::train(real, fo);
+  if (!s.save_fgd_encoder.empty()) ae.save(s.save_fgd_encoder);  // atomic, like every checkpoint
   tick("FGD autoencoder");
   std::vector<Tensor<float>> gt_parts;
   for (const ClipInput& c : clips)
@@ -346,6 +348,7 @@ inline int run(const Settings& s) {
   report["seams_smoothed"] = s.smooth_seams;
   report["real_train_windows"] = real.shape()[0];
   report["fgd_encoder"] = {{"protocol", eval::fgd_protocol_name}, {"final_loss", ae.final_loss()}};
+  if (!s.save_fgd_encoder.empty()) report["fgd_encoder"]["saved"] = s.save_fgd_encoder;
   report["clips"] = nlohmann::ordered_json::array();
   for (const ClipInput& c : clips)
     report["clips"].push_back({{"name", c.name}, {"frames", c.gt.shape()[0]}, {"switch", c.switch_what},
@@ -384,7 +387,8 @@ inline int run(const Settings& s) {
       eval::QualityTrainOptions qo;
       qo.seed = s.metric_seed;
       // v2 (the table): every row at the ground truth's window count, 16 repeats; v1 on all the row's windows too.
-      const eval::QualityAtCountResult q = eval::QualityClassifier<>::evaluate_at_count(real, w, quality_count, 16, qo);
+      const eval::QualityAtCountResult q =
+          eval::QualityClassifier<>::evaluate_at_count(real, w, quality_count, s.quality_repeats, qo);
       const eval::QualityResult all = eval::QualityClassifier<>::evaluate(real, w, qo);
       j["quality"] = {{"protocol", eval::quality_at_count_protocol_name}, {"score", q.score},
                       {"score_min", q.score_min}, {"score_max", q.score_max},
@@ -410,7 +414,8 @@ inline int run(const Settings& s) {
       "real side: the split's ground-truth windows every 5 frames; the row's side: its windows every 25 frames",
       "quality (" + std::string(eval::quality_at_count_protocol_name) + "): mean P(real) on held-out windows of the "
       "row, classifier trained against the training split's real windows, at the ground truth's window count (" +
-      std::to_string(quality_count) + " windows drawn from the row, 16 repeats, mean); 0.5 = indistinguishable. "
+      std::to_string(quality_count) + " windows drawn from the row, " + std::to_string(s.quality_repeats) +
+      " repeats, mean); 0.5 = indistinguishable. "
       "The JSON report also has the " + std::string(eval::quality_protocol_name) + " score on all the row's windows"};
   const std::string text = ext == ".json" ? report.dump(2) + "\n" : markdown(report);
   io::write_file_atomically(s.output, text);
@@ -441,6 +446,10 @@ inline Command add_eval(CLI::App& app) {
   cmd->add_option("--ablation-no-reg", s->no_reg, "A model trained with --no-reg-loss: adds its row");
   cmd->add_option("--regression", s->regression,
                   "A model trained with --no-vae: adds the deterministic regression baseline's row");
+  cmd->add_option("--quality-repeats", s->quality_repeats,
+                  "Classifier runs averaged in the quality score (freemo-quality-v2: 16; fewer are faster, noisier)");
+  cmd->add_option("--save-fgd-encoder", s->save_fgd_encoder,
+                  "Save the FGD autoencoder this run trains (freemo metrics --fgd-encoder takes it)");
   cmd->add_flag("--smooth-seams", s->smooth_seams,
                 "Smooth the seams of every generated row as the official visualisation does (draw_utils smooth)");
   cmd->add_flag("--no-progress", s->no_progress, "No progress bar");

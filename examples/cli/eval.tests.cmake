@@ -3,7 +3,7 @@
 # (fixture cli_trained), and of `freemo train --no-rhythm-loss / --no-reg-loss / --no-vae`.
 #   cli.eval.md / .md_table   the Markdown report: every row; the model with all codes 0 has diversity below 1e-5
 #                             (its samples are identical up to the rounding of batched rows)
-#   cli.eval.json             the JSON report with both ablation rows
+#   cli.eval.json             the JSON report with both ablation rows; --save-fgd-encoder writes the autoencoder
 #   cli.eval.regression       --regression with a model trained with --no-vae: its row, diversity below 1e-5 though
 #                             the switch has a 1 (z = 0 at every chunk); a model with its VAE is refused
 #   cli.eval.keyword          a .TextGrid next to the audio selects the keyword switch
@@ -22,7 +22,7 @@ file(COPY_FILE "${_fx}/dataset/clip_a.npy" "${_dir}/kw/test.npy")
 file(WRITE "${_dir}/kw/manifest.txt" "speech.wav train.npy train\nspeech.wav test.npy test\n")
 file(WRITE "${_dir}/no_test.txt" "${_fx}/audio/speech_a.wav ${_fx}/dataset/clip_a.npy train\n")
 file(WRITE "${_dir}/no_train.txt" "${_fx}/audio/speech_b.wav ${_fx}/dataset/clip_c.npy test\n")
-set(_common --model ${_model} --samples 4 --no-progress)
+set(_common --model ${_model} --samples 4 --quality-repeats 2 --no-progress)  # 2 quality repeats: fast
 
 add_test(NAME cli.eval.md COMMAND ${FREEMO_CLI} eval ${_common} --manifest ${_manifest} -o ${_dir}/eval.md)
 set_tests_properties(cli.eval.md PROPERTIES FIXTURES_REQUIRED cli_trained FIXTURES_SETUP cli_eval_md
@@ -31,9 +31,12 @@ add_test(NAME cli.eval.md_table COMMAND ${CMAKE_COMMAND} -E cat ${_dir}/eval.md)
 set_tests_properties(cli.eval.md_table PROPERTIES FIXTURES_REQUIRED cli_eval_md
                      PASS_REGULAR_EXPRESSION "switch prosody [01][01], [^\n]*\n.*\\| FreeMo \\| [0-9.e+-]+ \\| [0-9.e+-]+ \\| [0-9.e+-]+ \\| [0-9.e+-]+ \\| [0-9.e+-]+ \\| [0-9.e+-]+ \\| [0-9.e+-]+ \\|\n\\| FreeMo, all codes 0 \\(z = 0\\) \\| [0-9.e+-]+ \\| (0|[0-9.]+e-(0[6-9]|[1-9][0-9])) \\|.*\n\\| Last-step Velocity \\| [0-9.e+-]+ \\| – \\|.*\n\\| Mean Velocity \\|.*\n\\| Random real window \\(training split\\) \\|.*\n\\| Ground truth \\(reference\\) \\|")
 add_test(NAME cli.eval.json COMMAND ${FREEMO_CLI} eval ${_common} --manifest ${_manifest} --ablation-no-rhythm ${_model}
-                                    --ablation-no-reg ${_model} -o ${_dir}/eval.json)
+                                    --ablation-no-reg ${_model} --save-fgd-encoder ${_dir}/fgd.freemo -o ${_dir}/eval.json)
 set_tests_properties(cli.eval.json PROPERTIES FIXTURES_REQUIRED cli_trained FIXTURES_SETUP cli_eval_json
                      PASS_REGULAR_EXPRESSION "1 clips, 8 rows")
+add_test(NAME cli.eval.fgd_encoder_saved COMMAND ${FREEMO_CLI} inspect ${_dir}/fgd.freemo)
+set_tests_properties(cli.eval.fgd_encoder_saved PROPERTIES FIXTURES_REQUIRED cli_eval_json
+                     PASS_REGULAR_EXPRESSION "protocol = freemo-fgd-v1")
 add_test(NAME cli.eval.json_rows COMMAND ${CMAKE_COMMAND} -E cat ${_dir}/eval.json)
 set_tests_properties(cli.eval.json_rows PROPERTIES FIXTURES_REQUIRED cli_eval_json
                      PASS_REGULAR_EXPRESSION "\"method\": \"FreeMo\",.*\"method\": \"FreeMo without L_r \\(ablation\\)\",.*\"method\": \"FreeMo without L_reg \\(ablation\\)\",.*\"method\": \"Mean Velocity\"")
@@ -79,6 +82,7 @@ foreach(_bad "extension;--manifest ${_manifest} -o ${_dir}/x.txt;-o must end in 
              "no_test;--manifest ${_dir}/no_test.txt -o ${_dir}/x.md;has no clip in the test split"
              "no_train;--manifest ${_dir}/no_train.txt -o ${_dir}/x.md;has no training clip"
              "samples;--manifest ${_manifest} --samples 0 -o ${_dir}/x.md;--samples must be positive"
+             "repeats;--manifest ${_manifest} --quality-repeats 0 -o ${_dir}/x.md;--quality-repeats must be positive"
              "regression_with_vae;--manifest ${_manifest} --regression ${_model} -o ${_dir}/x.md;was trained with its VAE"
              "not_a_model;--manifest ${_manifest} --ablation-no-reg ${FREEMO_SOURCE_DIR}/LICENSE -o ${_dir}/x.md;not a freemo checkpoint")
   list(GET _bad 0 _name)
