@@ -77,6 +77,16 @@ foreach(_src IN LISTS _freemo_test_sources)
   endif()
 endforeach()
 
+# The renderer's tests draw with Cairo: they link freemo::render (the kit plus Cairo, top-level CMakeLists.txt).
+foreach(_t test_render test_render_video test_render_page)
+  if(TARGET ${_t})
+    if(NOT TARGET freemo::render)
+      message(FATAL_ERROR "tests/${_t}.cpp needs Cairo (Debian: libcairo2-dev; install-deps.sh installs it)")
+    endif()
+    target_link_libraries(${_t} PRIVATE freemo::render)
+  endif()
+endforeach()
+
 # ---- compile-fail tests: contract violations must be rejected with our message -----------------------------------
 # Each case is built on demand (EXCLUDE_FROM_ALL) by two tests: `compile_fail.<case>` (WILL_FAIL: the build must fail)
 # and `compile_fail.<case>.message` (the failure must carry the expected static_assert text).

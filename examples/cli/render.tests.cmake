@@ -1,19 +1,9 @@
-# `freemo render`: links the render test programs with freemo::render (the kit plus Cairo), then tests the
-# subcommand on the project's own synthetic fixtures (tests/fixtures/render, tests/fixtures/audio) and its one-line
-# errors. ffmpeg/ffprobe/chromium are found by the tests themselves: missing ones fail the tests, never skip them.
+# `freemo render`: tests the subcommand on the project's own synthetic fixtures (tests/fixtures/render,
+# tests/fixtures/audio) and its one-line errors (the library's render tests are tests/test_render*.cpp).
+# ffmpeg/ffprobe/chromium are found by the tests themselves: missing ones fail the tests, never skip them.
 if(NOT TARGET freemo::render)
   message(FATAL_ERROR "freemo render's tests need Cairo (Debian: libcairo2-dev; install-deps.sh installs it)")
 endif()
-# The test programs tests/test_render*.cpp are made later (tests/ comes after examples/): link them at the end of the
-# top-level directory.
-function(_freemo_link_render_tests)
-  foreach(_t test_render test_render_video test_render_page)
-    if(TARGET ${_t})
-      target_link_libraries(${_t} PRIVATE freemo::render)
-    endif()
-  endforeach()
-endfunction()
-cmake_language(DEFER DIRECTORY ${FREEMO_SOURCE_DIR} CALL _freemo_link_render_tests)
 
 set(_fx ${FREEMO_SOURCE_DIR}/tests/fixtures/render)
 set(_speech ${FREEMO_SOURCE_DIR}/tests/fixtures/audio/speech_a.wav)
