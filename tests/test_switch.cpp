@@ -245,6 +245,31 @@ TEST_CASE("ProsodySwitch: the speech fixture") {
                                             << codes_string(p.codes()));
 }
 
+TEST_CASE("ProsodySwitch with a rate: the chunks with the most onsets") {
+  const audio::Audio a = audio::read_audio(audio_fixtures / "speech_a.wav");
+  const auto counts = ProsodySwitch<float>(a).onset_counts(3);
+  REQUIRE(counts[0] != counts[1]);
+  REQUIRE(counts[1] != counts[2]);
+  REQUIRE(counts[0] != counts[2]);
+  // By hand from the counts: the most onsets first.
+  std::vector<std::size_t> order{0, 1, 2};
+  std::sort(order.begin(), order.end(), [&](std::size_t x, std::size_t y) { return counts[x] > counts[y]; });
+  for (const auto& [rate, marked] : {std::pair{0.2, 1}, {0.5, 2}, {2.0 / 3, 2}, {1.0, 3}}) {
+    ProsodySwitchOptions o;
+    o.rate = rate;
+    const auto c = ProsodySwitch<float>(a, o).codes(3);
+    for (std::size_t k = 0; k < 3; ++k) CHECK(c[order[k]] == (int(k) < marked ? 1 : 0));
+  }
+  ProsodySwitchOptions tiny;
+  tiny.rate = 0.1;  // round(0.3) = 0 chunks
+  CHECK(codes_string(ProsodySwitch<float>(a, tiny).codes(3)) == "000");
+  ProsodySwitchOptions bad;
+  bad.rate = 1.5;
+  CHECK_THROWS_AS(ProsodySwitch<float>(a, bad), value_error);
+  bad.rate = -0.1;
+  CHECK_THROWS_AS(ProsodySwitch<float>(a, bad), value_error);
+}
+
 TEST_CASE("ProsodySwitch against KeywordSwitch on the TED clips (real data; docs/switch.md)") {
   const fs::path dir = freemo::test::data_dir() / "ted" / "audio";
   if (!fs::exists(dir)) {

@@ -66,6 +66,7 @@ namespace eval_cli {
 struct Settings {
   std::string model, manifest, split = "test", output, no_rhythm, no_reg, regression, save_fgd_encoder;
   std::size_t samples = 64, quality_repeats = 16;
+  double switch_rate = 0;  ///< > 0: the prosody switch marks this fraction of the chunks (model/switch_prosody.hpp)
   std::uint64_t seed = 0, metric_seed = 1;
   bool no_progress = false;
   bool smooth_seams = false;  ///< every generated row's seams smoothed (model/seam_smoothing.hpp)
@@ -203,6 +204,7 @@ inline int run(const Settings& s) {
   if (ext != ".md" && ext != ".json") throw value_error("eval: -o must end in .md or .json, got '" + s.output + "'");
   if (s.samples == 0) throw value_error("eval: --samples must be positive");
   if (s.quality_repeats == 0) throw value_error("eval: --quality-repeats must be positive");
+  if (!(s.switch_rate >= 0 && s.switch_rate <= 1)) throw value_error("eval: --switch-rate must be in [0, 1]");
   const std::optional<motion::Split> split = motion::parse_split(s.split);
   if (!split) throw value_error("eval: unknown --split '" + s.split + "' (train, val or test)");
 
@@ -259,8 +261,10 @@ inline int run(const Settings& s) {
       in.codes = model::KeywordSwitch::from_file(tg.string()).codes(n);
       in.switch_what = "keyword (" + tg.filename().string() + ")";
     } else {
-      in.codes = model::ProsodySwitch<float>(sound).codes(n);
-      in.switch_what = "prosody";
+      model::ProsodySwitchOptions po;
+      po.rate = s.switch_rate;
+      in.codes = model::ProsodySwitch<float>(sound, po).codes(n);
+      in.switch_what = s.switch_rate > 0 ? "prosody at rate " + std::to_string(s.switch_rate) : "prosody";
     }
     in.beats = eval::audio_beats<float>(audio::read_audio(e.audio).samples);
     clips.push_back(std::move(in));
@@ -446,6 +450,9 @@ inline Command add_eval(CLI::App& app) {
   cmd->add_option("--ablation-no-reg", s->no_reg, "A model trained with --no-reg-loss: adds its row");
   cmd->add_option("--regression", s->regression,
                   "A model trained with --no-vae: adds the deterministic regression baseline's row");
+  cmd->add_option("--switch-rate", s->switch_rate,
+                  "Clips without a TextGrid: the prosody switch marks this fraction of the chunks (default: its "
+                  "median rule, about half)");
   cmd->add_option("--quality-repeats", s->quality_repeats,
                   "Classifier runs averaged in the quality score (freemo-quality-v2: 16; fewer are faster, noisier)");
   cmd->add_option("--save-fgd-encoder", s->save_fgd_encoder,

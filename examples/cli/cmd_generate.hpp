@@ -60,6 +60,20 @@ inline std::vector<int> switch_codes(const Settings& s, const audio::Audio& soun
     what = "prosody";
     return model::ProsodySwitch<float>(sound).codes(n);
   }
+  if (spec.rfind("prosody:", 0) == 0) {  // a rate: the top R of the chunks by onset count
+    model::ProsodySwitchOptions po;
+    try {
+      std::size_t used = 0;
+      po.rate = std::stod(spec.substr(8), &used);
+      if (used != spec.size() - 8) throw std::invalid_argument("trailing characters");
+    } catch (const std::exception&) {
+      throw value_error("generate: --switch prosody:R needs a rate in (0, 1], got '" + spec.substr(8) + "'");
+    }
+    if (!(po.rate > 0 && po.rate <= 1))
+      throw value_error("generate: --switch prosody:R needs a rate in (0, 1], got '" + spec.substr(8) + "'");
+    what = "prosody at rate " + spec.substr(8);
+    return model::ProsodySwitch<float>(sound, po).codes(n);
+  }
   if (spec.rfind("manual:", 0) == 0) {
     std::vector<int> c = model::parse_codes(spec.substr(7));
     if (c.size() < n)
@@ -81,7 +95,8 @@ inline std::vector<int> switch_codes(const Settings& s, const audio::Audio& soun
     what = "bernoulli " + spec.substr(10);
     return model::BernoulliSwitch(p, s.seed).codes(n);
   }
-  throw value_error("generate: unknown --switch '" + spec + "' (keyword, prosody, manual:0101..., bernoulli:P)");
+  throw value_error("generate: unknown --switch '" + spec + "' (keyword, prosody, prosody:R, manual:0101..., "
+                    "bernoulli:P)");
 }
 
 /// --initial: the first 25 frames of (F, 108), or (25, 108) / (1|N, 25, 108) as they are.
@@ -161,8 +176,8 @@ inline Command add_generate(CLI::App& app) {
   cmd->add_option("input", s->input, "Speech audio (WAV, FLAC, OGG, ... any rate and channel count)")->required();
   cmd->add_option("--textgrid", s->textgrid, "Praat TextGrid of the recording's words (for --switch keyword)");
   cmd->add_option("--switch", s->switch_spec,
-                  "Switch codes: keyword (default with --textgrid), prosody (default without), manual:0101..., "
-                  "bernoulli:P");
+                  "Switch codes: keyword (default with --textgrid), prosody (default without), prosody:R (the top R "
+                  "of the chunks by onset count), manual:0101..., bernoulli:P");
   cmd->add_option("--initial", s->initial, "Initial pose .npy in localised units (default: the training mean pose)");
   cmd->add_option("--samples", s->samples, "Sequences to generate (official 64)");
   cmd->add_option("--seed", s->seed, "Seed of the latent draws (and of bernoulli:P)");

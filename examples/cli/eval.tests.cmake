@@ -64,6 +64,15 @@ add_test(NAME cli.eval.regression_row COMMAND ${CMAKE_COMMAND} -E cat ${_dir}/re
 set_tests_properties(cli.eval.regression_row PROPERTIES FIXTURES_REQUIRED cli_eval_regression
                      PASS_REGULAR_EXPRESSION "switch prosody (1[01]|01), [^\n]*\n.*\\| Deterministic regression \\(FreeMo without its VAE\\) \\| [0-9.e+-]+ \\| (0|[0-9.]+e-(0[6-9]|[1-9][0-9])) \\|")
 
+# --switch-rate: the prosody switch at a rate (1 of the test clip's 2 chunks at 0.5).
+add_test(NAME cli.eval.switch_rate COMMAND ${FREEMO_CLI} eval ${_common} --manifest ${_manifest} --switch-rate 0.5
+                                           -o ${_dir}/rate.md)
+set_tests_properties(cli.eval.switch_rate PROPERTIES FIXTURES_REQUIRED cli_trained FIXTURES_SETUP cli_eval_rate
+                     PASS_REGULAR_EXPRESSION "1 clips, 6 rows")
+add_test(NAME cli.eval.switch_rate_codes COMMAND ${CMAKE_COMMAND} -E cat ${_dir}/rate.md)
+set_tests_properties(cli.eval.switch_rate_codes PROPERTIES FIXTURES_REQUIRED cli_eval_rate
+                     PASS_REGULAR_EXPRESSION "switch prosody at rate 0\\.50*[1-9]*  *(01|10),")
+
 # The official visualisation's seam smoothing (its numbers: tests/test_generate.cpp).
 add_test(NAME cli.eval.smooth_seams COMMAND ${FREEMO_CLI} eval ${_common} --manifest ${_manifest} --smooth-seams
                                             -o ${_dir}/smooth.md)
@@ -82,6 +91,7 @@ foreach(_bad "extension;--manifest ${_manifest} -o ${_dir}/x.txt;-o must end in 
              "no_test;--manifest ${_dir}/no_test.txt -o ${_dir}/x.md;has no clip in the test split"
              "no_train;--manifest ${_dir}/no_train.txt -o ${_dir}/x.md;has no training clip"
              "samples;--manifest ${_manifest} --samples 0 -o ${_dir}/x.md;--samples must be positive"
+             "switch_rate;--manifest ${_manifest} --switch-rate 2 -o ${_dir}/x.md;--switch-rate must be in \\[0, 1\\]"
              "repeats;--manifest ${_manifest} --quality-repeats 0 -o ${_dir}/x.md;--quality-repeats must be positive"
              "regression_with_vae;--manifest ${_manifest} --regression ${_model} -o ${_dir}/x.md;was trained with its VAE"
              "not_a_model;--manifest ${_manifest} --ablation-no-reg ${FREEMO_SOURCE_DIR}/LICENSE -o ${_dir}/x.md;not a freemo checkpoint")

@@ -56,7 +56,8 @@ foreach(_case "npy;--samples 3 -o ${_dir}/gen.npy;wrote [^\n]*gen\\.npy: 3 sampl
               "json;--samples 2 -o ${_dir}/gen.json;2 samples x 75 frames x 108"
               "keyword;--textgrid ${_tg} --samples 2 -o ${_dir}/k.npy;switch keyword [^\n]*: 101"
               "manual;--switch manual:0111 --samples 2 -o ${_dir}/m.npy;switch manual: 011"
-              "bernoulli;--switch bernoulli:1 --samples 2 -o ${_dir}/b.npy;switch bernoulli 1: 111")
+              "bernoulli;--switch bernoulli:1 --samples 2 -o ${_dir}/b.npy;switch bernoulli 1: 111"
+              "prosody_rate;--switch prosody:0.34 --samples 2 -o ${_dir}/pr.npy;switch prosody at rate 0.34: 010")
   list(GET _case 0 _name)
   list(GET _case 1 _args)
   list(GET _case 2 _regex)
@@ -68,6 +69,7 @@ foreach(_bad "manual_short;--switch manual:01 -o ${_dir}/x.npy;gives 2 codes, th
              "switch;--switch sometimes -o ${_dir}/x.npy;unknown --switch 'sometimes'"
              "extension;-o ${_dir}/x.txt;-o must end in \\.npy or \\.json"
              "bernoulli;--switch bernoulli:2 -o ${_dir}/x.npy;probability must be in \\[0, 1\\]"
+             "prosody_rate;--switch prosody:0 -o ${_dir}/x.npy;needs a rate in \\(0, 1\\], got '0'"
              "initial;--initial ${FREEMO_SOURCE_DIR}/tests/fixtures/dataset/expected/clip_a_scale.npy -o ${_dir}/x.npy;--initial [^\n]* has shape")
   list(GET _bad 0 _name)
   list(GET _bad 1 _args)

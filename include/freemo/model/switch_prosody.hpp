@@ -17,6 +17,11 @@
 // keyword codes there: a switch where speech resumes after a pause (correlation -0.13 to 0.00 with the keyword
 // codes) and the fraction of loud frames per chunk (-0.13 to 0.42, against 0.33 to 0.65 for onset counts).
 //
+// With ProsodySwitchOptions::rate = R > 0 the median in step 3 is replaced by a rate: code[i] = 1 for the
+// round(R n) chunks with the most onsets (ties: the earlier chunk first), among those with at least min_onsets.
+// The median rule marks about half of the chunks, as the keyword rule does on TED; a recording whose training
+// windows change pose mode less often (ZEGGS: 11.5 % of the windows are c = 1) can ask for that rate instead.
+//
 // A ProsodySwitch holds the onset times of one signal and its duration; it is immutable after construction and
 // safe to use from several threads. T is the sample type (float or double).
 #pragma once
@@ -40,9 +45,11 @@ namespace freemo::model {
 struct ProsodySwitchOptions {
   audio::OnsetOptions onset{};  ///< the onset detector's options; its sample_rate is set from the signal
   std::size_t min_onsets = 1;   ///< a chunk with fewer onsets is 0 whatever the median
+  double rate = 0;              ///< > 0: mark the round(rate n) chunks with the most onsets instead of the median rule
 
   void validate() const {
     if (min_onsets < 1) throw value_error("ProsodySwitchOptions: min_onsets must be >= 1");
+    if (!(rate >= 0 && rate <= 1)) throw value_error("ProsodySwitchOptions: rate must be in [0, 1]");
   }
 };
 
@@ -86,6 +93,15 @@ class ProsodySwitch {
     const std::vector<std::size_t> count = onset_counts(n);
     std::vector<int> code(n, 0);
     if (n == 0) return code;
+    if (opt_.rate > 0) {
+      std::vector<std::size_t> order(n);
+      for (std::size_t i = 0; i < n; ++i) order[i] = i;
+      std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return count[a] > count[b]; });
+      const auto marked = static_cast<std::size_t>(std::floor(opt_.rate * double(n) + 0.5));
+      for (std::size_t k = 0; k < std::min(marked, n); ++k)
+        if (count[order[k]] >= opt_.min_onsets) code[order[k]] = 1;
+      return code;
+    }
     std::vector<std::size_t> sorted = count;
     std::sort(sorted.begin(), sorted.end());
     const double median = 0.5 * (double(sorted[(n - 1) / 2]) + double(sorted[n / 2]));
