@@ -106,12 +106,7 @@ std::vector<Tensor<double>> generate_clips(const io::Checkpoint& ckpt, const std
                         "needs at least " + std::to_string(T) + " frames of " + std::to_string(D));
     Tensor<float> initial = Tensor<float>::from_shape({T, D});
     for (std::size_t i = 0; i < T * D; ++i) initial.data()[i] = static_cast<float>(c.gt.data()[i]);
-    model::GenerateOptions gopt;
-    gopt.samples = s.samples;
-    gopt.seed = s.seed;
-    gopt.fps = card.fps;
-    gopt.frames_per_chunk = T;
-    gopt.latent = card.latent;  // a model trained without its VAE keeps z = 0
+    const model::GenerateOptions gopt = model::generate_options(card, s.samples, s.seed);
     Tensor<float> m =
         model::generate(params.net(), params.weights(), card.stats, features, rows, codes, initial, gopt);
     if (s.smooth_seams) model::smooth_seams(m, {.chunk = T});
@@ -390,7 +385,7 @@ inline int run(const Settings& s) {
     if (w.shape()[0] >= quality_count && quality_count >= 4 && real.shape()[0] >= 4) {
       eval::QualityTrainOptions qo;
       qo.seed = s.metric_seed;
-      // v2 (the table): every row at the ground truth's window count, 16 repeats; v1 on all the row's windows too.
+      // v2 (the table): every row at the ground truth's window count, --quality-repeats times; v1 on all windows.
       const eval::QualityAtCountResult q =
           eval::QualityClassifier<>::evaluate_at_count(real, w, quality_count, s.quality_repeats, qo);
       const eval::QualityResult all = eval::QualityClassifier<>::evaluate(real, w, qo);

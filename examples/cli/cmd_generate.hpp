@@ -17,6 +17,7 @@
 #include <filesystem>
 #include <iostream>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -46,6 +47,17 @@ struct Settings {
   bool smooth_seams = false;  ///< the official visualisation's seam smoothing (model/seam_smoothing.hpp)
 };
 
+/// The whole of `text` as a number, or nullopt.
+inline std::optional<double> parse_number(const std::string& text) {
+  try {
+    std::size_t used = 0;
+    const double v = std::stod(text, &used);
+    if (used == text.size()) return v;
+  } catch (const std::exception&) {
+  }
+  return std::nullopt;
+}
+
 /// The switch codes of `n` chunks as the options say; `what` describes them for the summary line.
 inline std::vector<int> switch_codes(const Settings& s, const audio::Audio& sound, std::size_t n, std::string& what) {
   std::string spec = s.switch_spec;
@@ -61,16 +73,11 @@ inline std::vector<int> switch_codes(const Settings& s, const audio::Audio& soun
     return model::ProsodySwitch<float>(sound).codes(n);
   }
   if (spec.rfind("prosody:", 0) == 0) {  // a rate: the top R of the chunks by onset count
+    const std::optional<double> rate = parse_number(spec.substr(8));
+    if (!rate || !(*rate > 0 && *rate <= 1))
+      throw value_error("generate: --switch prosody:R needs a rate in (0, 1], got '" + spec.substr(8) + "'");
     model::ProsodySwitchOptions po;
-    try {
-      std::size_t used = 0;
-      po.rate = std::stod(spec.substr(8), &used);
-      if (used != spec.size() - 8) throw std::invalid_argument("trailing characters");
-    } catch (const std::exception&) {
-      throw value_error("generate: --switch prosody:R needs a rate in (0, 1], got '" + spec.substr(8) + "'");
-    }
-    if (!(po.rate > 0 && po.rate <= 1))
-      throw value_error("generate: --switch prosody:R needs a rate in (0, 1], got '" + spec.substr(8) + "'");
+    po.rate = *rate;
     what = "prosody at rate " + spec.substr(8);
     return model::ProsodySwitch<float>(sound, po).codes(n);
   }
@@ -84,16 +91,10 @@ inline std::vector<int> switch_codes(const Settings& s, const audio::Audio& soun
     return c;
   }
   if (spec.rfind("bernoulli:", 0) == 0) {
-    double p = 0;
-    try {
-      std::size_t used = 0;
-      p = std::stod(spec.substr(10), &used);
-      if (used != spec.size() - 10) throw std::invalid_argument("trailing characters");
-    } catch (const std::exception&) {
-      throw value_error("generate: --switch bernoulli:P needs a probability, got '" + spec.substr(10) + "'");
-    }
+    const std::optional<double> p = parse_number(spec.substr(10));
+    if (!p) throw value_error("generate: --switch bernoulli:P needs a probability, got '" + spec.substr(10) + "'");
     what = "bernoulli " + spec.substr(10);
-    return model::BernoulliSwitch(p, s.seed).codes(n);
+    return model::BernoulliSwitch(*p, s.seed).codes(n);
   }
   throw value_error("generate: unknown --switch '" + spec + "' (keyword, prosody, prosody:R, manual:0101..., "
                     "bernoulli:P)");
@@ -137,12 +138,7 @@ int run(const Settings& s, const io::Checkpoint& ckpt, const std::string& model_
   const Tensor<float> initial =
       s.initial.empty() ? card.mean_pose_chunk() : initial_pose(s.initial, card.frames_per_chunk, Net::pose_dim);
 
-  model::GenerateOptions gopt;
-  gopt.samples = s.samples;
-  gopt.seed = s.seed;
-  gopt.fps = card.fps;
-  gopt.frames_per_chunk = card.frames_per_chunk;
-  gopt.latent = card.latent;  // a model trained without its VAE keeps z = 0
+  const model::GenerateOptions gopt = model::generate_options(card, s.samples, s.seed);
   const std::size_t rows = audio::feature_frames_per_motion_frame(fopt, card.fps);
   Tensor<float> motion =
       model::generate(params.net(), params.weights(), card.stats, features, rows, codes, initial, gopt);

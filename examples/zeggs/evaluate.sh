@@ -12,8 +12,8 @@ root=$(cd "$(dirname "$0")/../.." && pwd)
 data=${1:-${FREEMO_DATA:-$root/../shared/data}}
 out=${2:-$root/build/zeggs}
 freemo=${FREEMO:-$root/build/bin/freemo}
-export FREEMO=$freemo
-FREEMO=$freemo bash "$root/examples/zeggs/prepare.sh" "$data" "$out"
+export FREEMO=$freemo  # for prepare.sh
+bash "$root/examples/zeggs/prepare.sh" "$data" "$out"
 
 # train NAME STEPS [freemo train options...]: OUT_DIR/NAME.freemo, the recipe of train.sh (batch 16, seed 1,
 # label scale 0.25), resumed from a shorter run of the same options when there is one.

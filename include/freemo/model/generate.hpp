@@ -27,6 +27,7 @@
 #include "freemo/core/random.hpp"
 #include "freemo/core/tensor.hpp"
 #include "freemo/model/freemo.hpp"
+#include "freemo/model/trained.hpp"
 #include "freemo/motion/normalize.hpp"
 
 namespace freemo::model {
@@ -38,6 +39,19 @@ struct GenerateOptions {
   double fps = 25;            ///< motion frame rate (the features must have a whole number of rows per frame)
   bool latent = true;         ///< false: z = 0 at c = 1 too (a model trained without its VAE, TrainOptions::latent)
 };
+
+/// The options a trained model's card fixes (frame rate, chunk length, z = 0 for a model trained without its VAE),
+/// with the caller's sample count and seed.
+template <class T>
+GenerateOptions generate_options(const ModelCard<T>& card, std::size_t samples, std::uint64_t seed) {
+  GenerateOptions o;
+  o.samples = samples;
+  o.seed = seed;
+  o.fps = card.fps;
+  o.frames_per_chunk = card.frames_per_chunk;
+  o.latent = card.latent;
+  return o;
+}
 
 namespace generate_detail {
 
