@@ -15,7 +15,9 @@
 #include "freemo/eval/diversity.hpp"
 #include "freemo/eval/frechet.hpp"
 #include "freemo/eval/lvd.hpp"
+#include "freemo/eval/motion_energy.hpp"
 #include "freemo/eval/pck.hpp"
+#include "freemo/eval/window_views.hpp"
 
 using namespace freemo;
 using namespace freemo::eval;
@@ -202,6 +204,48 @@ TEST_CASE("baselines by hand and against numpy") {
   }
   CHECK_THROWS_AS(last_step_velocity(gt, 1), value_error);
   CHECK_THROWS_AS(mean_velocity(gt, 5), value_error);
+}
+
+TEST_CASE("motion energy by hand and against numpy") {
+  // x_t = t^2 / 2 in one coordinate, -x_t in another, 0 in a third: |v_t| = t + 1/2, |a_t| = 1 (0 for the zero one).
+  Tensor<double> x = Tensor<double>::from_shape({5, 3});
+  for (std::size_t t = 0; t < 5; ++t) x(t, 0) = 0.5 * double(t * t), x(t, 1) = -x(t, 0), x(t, 2) = 0;
+  const MotionEnergy e = motion_energy(x);
+  check_close(e.velocity, 2 * (0.5 + 1.5 + 2.5 + 3.5) / 12);  // two moving coordinates of three, 4 steps
+  check_close(e.acceleration, 2.0 / 3);
+  // samples average: a second sample standing still halves both
+  Tensor<double> two = Tensor<double>::from_shape({2, 5, 3});
+  std::fill(two.begin(), two.end(), 7.0);
+  std::copy(x.begin(), x.end(), two.begin());
+  check_close(motion_energy(two).velocity, e.velocity / 2);
+  check_close(motion_energy(two).acceleration, e.acceleration / 2);
+  const Tensor<double> m = G("motion_energy", "motion");
+  check_close(motion_energy(m).velocity, g("motion_energy", "velocity"));
+  check_close(motion_energy(m).acceleration, g("motion_energy", "acceleration"));
+  CHECK_THROWS_AS(motion_energy(Tensor<double>::from_shape({2, 3})), shape_error);
+  Tensor<double> bad = x;
+  bad(2, 1) = std::numeric_limits<double>::quiet_NaN();
+  CHECK_THROWS_AS(motion_energy(bad), value_error);
+}
+
+TEST_CASE("window views: mean pose and motion by hand, and they add up to the window") {
+  Tensor<double> w = Tensor<double>::from_shape({2, 3, 2});
+  const double v[] = {1, 10, 2, 20, 6, 30, /* second window */ -1, 0, -1, 0, -1, 3};
+  std::copy(std::begin(v), std::end(v), w.begin());
+  const Tensor<double> pose = mean_pose_windows(w), motion = motion_windows(w);
+  REQUIRE(pose.shape() == w.shape());
+  for (std::size_t t = 0; t < 3; ++t) {
+    check_close(pose(0, t, 0), 3.0);
+    check_close(pose(0, t, 1), 20.0);
+    check_close(pose(1, t, 0), -1.0);
+    check_close(pose(1, t, 1), 1.0);
+  }
+  check_close(motion(0, 0, 0), -2.0);
+  check_close(motion(0, 2, 1), 10.0);
+  check_close(motion(1, 1, 0), 0.0);
+  check_close(motion(1, 2, 1), 2.0);
+  for (std::size_t i = 0; i < w.size(); ++i) check_close(pose.data()[i] + motion.data()[i], w.data()[i]);
+  CHECK_THROWS_AS(motion_windows(Tensor<double>::from_shape({3, 2})), shape_error);
 }
 
 TEST_CASE("random real window: crops, and seamless concatenation of short windows") {

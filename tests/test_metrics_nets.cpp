@@ -127,6 +127,14 @@ TEST_CASE("quality at a fixed window count (v2): the score no longer follows how
   CHECK(v2_many.score <= v2_many.score_max);
   CHECK(v2_many.repeats == 16);
   CHECK(v2_many.count == 10);
+  // The standard error of the mean, from the 16 repeat scores it keeps.
+  REQUIRE(v2_many.scores.size() == 16);
+  double mean = 0, ss = 0;
+  for (double v : v2_many.scores) mean += v / 16;
+  for (double v : v2_many.scores) ss += (v - mean) * (v - mean);
+  CHECK(mean == doctest::Approx(v2_many.score).epsilon(1e-12));
+  CHECK(v2_many.score_se == doctest::Approx(std::sqrt(ss / 15 / 16)).epsilon(1e-12));
+  CHECK(v2_many.score_se > 0);
   // One repeat is the v1 protocol on the windows Rng(seed + 7919) draws, with the classifier seed.
   const auto one = SmallQ::evaluate_at_count(real, many, 10, 1);
   Rng draw(1 + 7919);
@@ -134,6 +142,7 @@ TEST_CASE("quality at a fixed window count (v2): the score no longer follows how
   Tensor<float> drawn = Tensor<float>::from_shape({10, F, D});
   for (std::size_t i = 0; i < 10; ++i) std::copy_n(many.data() + order[i] * F * D, F * D, drawn.data() + i * F * D);
   CHECK(one.score == SmallQ::evaluate(real, drawn).score);
+  CHECK(one.score_se == 0);  // one repeat: no spread to measure
   CHECK_THROWS_AS(SmallQ::evaluate_at_count(real, many, 3), value_error);
   CHECK_THROWS_AS(SmallQ::evaluate_at_count(real, few, 11), value_error);
   CHECK_THROWS_AS(SmallQ::evaluate_at_count(real, many, 10, 0), value_error);

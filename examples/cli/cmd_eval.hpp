@@ -19,7 +19,12 @@
 //               frames; the real side is the split's ground-truth windows cut every 5 frames, the generated side
 //               windows cut every 25 frames), quality (the fixed classifier protocol freemo-quality-v2: the training
 //               split's real windows against as many of the row's windows as the ground truth has, 16 repeats;
-//               0.5 means indistinguishable from real)
+//               the rows of real motion, the random real window and the ground truth, show what real motion scores)
+// Every row also gets the quality score's standard error and range over the repeats and the mean absolute velocity
+// and acceleration of its windows (motion_energy.hpp), in a second table; with --quality-views the quality of the
+// windows' mean poses alone and of their motion alone (window_views.hpp), which tells what the classifier goes by.
+// With --save-samples DIR every row's sequences (as the metrics see them, localised units) and the real training
+// windows are written to DIR as .npy files (save_samples below names them), for analyses outside the kit.
 // With --smooth-seams every generated row's chunk seams are smoothed as the official visualisation does
 // (model/seam_smoothing.hpp) before any metric; the baselines and the ground truth are left as they are.
 // The report: a Markdown file of tables (.md) or one JSON object (.json), written atomically. A progress bar on
@@ -48,10 +53,13 @@
 #include "freemo/eval/diversity.hpp"
 #include "freemo/eval/fgd.hpp"
 #include "freemo/eval/lvd.hpp"
+#include "freemo/eval/motion_energy.hpp"
 #include "freemo/eval/motion_input.hpp"
 #include "freemo/eval/quality.hpp"
+#include "freemo/eval/window_views.hpp"
 #include "freemo/io/atomic_file.hpp"
 #include "freemo/io/checkpoint.hpp"
+#include "freemo/io/npy.hpp"
 #include "freemo/model/checkpoint.hpp"
 #include "freemo/model/generate.hpp"
 #include "freemo/model/seam_smoothing.hpp"
@@ -64,12 +72,13 @@ namespace freemo::cli {
 namespace eval_cli {
 
 struct Settings {
-  std::string model, manifest, split = "test", output, no_rhythm, no_reg, regression, save_fgd_encoder;
+  std::string model, manifest, split = "test", output, no_rhythm, no_reg, regression, save_fgd_encoder, save_samples;
   std::size_t samples = 64, quality_repeats = 16;
   double switch_rate = 0;  ///< > 0: the prosody switch marks this fraction of the chunks (model/switch_prosody.hpp)
   std::uint64_t seed = 0, metric_seed = 1;
   bool no_progress = false;
   bool smooth_seams = false;  ///< every generated row's seams smoothed (model/seam_smoothing.hpp)
+  bool quality_views = false;  ///< also the quality of the windows' mean poses and of their motion (window_views.hpp)
 };
 
 /// One evaluated clip: its ground truth, the audio, the switch codes the model gets.
@@ -138,6 +147,7 @@ inline Tensor<float> join(const std::vector<Tensor<float>>& parts) {
 
 struct Row {
   std::string name, note;
+  std::string file;                    ///< the stem of its --save-samples files
   std::vector<Tensor<double>> motion;  ///< per clip: (samples, frames, 108)
   nlohmann::ordered_json result;
 };
@@ -149,6 +159,28 @@ inline std::string fmt(const nlohmann::ordered_json& v, int digits = 4) {
   return o.str();
 }
 
+/// --save-samples: DIR/real_train_windows.npy (windows, 25, 108) and DIR/<row>.clip<i>.npy (samples, frames, 108),
+/// or (frames, 108) for the rows of one sequence (the ground truth, the velocity baselines), for every row and clip i
+/// of the split: float32, localised units, as every metric sees them (seams smoothed with --smooth-seams); each file
+/// written atomically, so `freemo metrics --pred <row>.clip<i>.npy --gt ground_truth.clip<i>.npy` reads them.
+inline void make_samples_folder(const std::filesystem::path& dir) {
+  std::error_code ec;
+  std::filesystem::create_directories(dir, ec);
+  if (ec || !std::filesystem::is_directory(dir))
+    throw io_error("eval: cannot make the --save-samples folder '" + dir.string() + "'" +
+                   (ec ? ": " + ec.message() : std::string()));
+}
+
+inline void save_samples(const std::filesystem::path& dir, const Tensor<float>& real, const std::vector<Row>& rows) {
+  io::save_npy(dir / "real_train_windows.npy", real);
+  for (const Row& r : rows)
+    for (std::size_t i = 0; i < r.motion.size(); ++i) {
+      Tensor<float> m = xt::cast<float>(r.motion[i]);
+      if (m.shape()[0] == 1) m = Tensor<float>(xt::view(m, 0, xt::all(), xt::all()));  // one sequence: (frames, 108)
+      io::save_npy(dir / (r.file + ".clip" + std::to_string(i) + ".npy"), m);
+    }
+}
+
 inline std::string markdown(const nlohmann::ordered_json& j) {
   std::ostringstream o;
   o << "# freemo eval\n\n";
@@ -158,6 +190,8 @@ inline std::string markdown(const nlohmann::ordered_json& j) {
   if (j["seams_smoothed"].get<bool>())
     o << "- the generated rows' chunk seams smoothed as the official visualisation (draw_utils `smooth`)\n";
   o << "- real training windows: " << j["real_train_windows"] << " (25 frames, every 5 frames)\n";
+  if (j.contains("samples_saved"))
+    o << "- every row's sequences saved in `" << j["samples_saved"].get<std::string>() << "` (--save-samples)\n";
   for (const auto& c : j["clips"])
     o << "- clip " << c["name"].get<std::string>() << ": " << c["frames"] << " frames, switch "
       << c["switch"].get<std::string>() << " " << c["codes"].get<std::string>() << ", " << c["audio_beats"]
@@ -186,6 +220,36 @@ inline std::string markdown(const nlohmann::ordered_json& j) {
         << " / " << fmt(pc["beat_align"]) << " |";
     o << "\n";
   }
+  const bool views = j["quality_views"].get<bool>();
+  o << "\nQuality in detail (freemo-quality-v2: the mean over the repeats, its standard error and the repeats' range)"
+       " and the motion of the windows the classifier sees (arm-and-hand points, per frame):\n\n"
+       "| method | quality | ± s.e. | repeats' range |";
+  if (views) o << " mean pose only | ± s.e. | motion only | ± s.e. |";
+  o << " mean abs. velocity | mean abs. acceleration |\n|---|---:|---:|---:|";
+  if (views) o << "---:|---:|---:|---:|";
+  o << "---:|---:|\n";
+  const auto& re = j["real_train_motion_energy"];
+  o << "| real training windows (the classifier's real side) | – | – | – |";
+  if (views) o << " – | – | – | – |";
+  o << " " << fmt(re["velocity"]) << " | " << fmt(re["acceleration"]) << " |\n";
+  for (const auto& r : j["rows"]) {
+    o << "| " << r["method"].get<std::string>() << " |";
+    if (r.contains("quality")) {
+      const auto& q = r["quality"];
+      o << " " << fmt(q["score"]) << " | " << fmt(q["score_se"], 2) << " | " << fmt(q["score_min"], 2) << " – "
+        << fmt(q["score_max"], 2) << " |";
+    } else {
+      o << " – | – | – |";
+    }
+    if (views) {
+      if (r.contains("quality_views"))
+        for (const char* v : {"mean_pose", "motion"})
+          o << " " << fmt(r["quality_views"][v]["score"]) << " | " << fmt(r["quality_views"][v]["score_se"], 2) << " |";
+      else
+        o << " – | – | – | – |";
+    }
+    o << " " << fmt(r["motion_energy"]["velocity"]) << " | " << fmt(r["motion_energy"]["acceleration"]) << " |\n";
+  }
   o << "\nNotes:\n\n";
   for (const auto& r : j["rows"])
     if (r.contains("note")) o << "- " << r["method"].get<std::string>() << ": " << r["note"].get<std::string>() << "\n";
@@ -202,17 +266,18 @@ inline int run(const Settings& s) {
   if (!(s.switch_rate >= 0 && s.switch_rate <= 1)) throw value_error("eval: --switch-rate must be in [0, 1]");
   const std::optional<motion::Split> split = motion::parse_split(s.split);
   if (!split) throw value_error("eval: unknown --split '" + s.split + "' (train, val or test)");
+  if (!s.save_samples.empty()) make_samples_folder(s.save_samples);  // before the long part
 
   const io::Checkpoint ckpt = io::load_checkpoint(s.model);
   const model::ModelCard<float> card = model::model_card<float>(ckpt, s.model);
   struct Extra {
-    std::string name, path, note;
+    std::string name, path, note, file;
   };
   std::vector<Extra> ablations;
   if (!s.no_rhythm.empty())
-    ablations.push_back({"FreeMo without L_r (ablation)", s.no_rhythm, "the model of --ablation-no-rhythm"});
+    ablations.push_back({"FreeMo without L_r (ablation)", s.no_rhythm, "the model of --ablation-no-rhythm", "no_rhythm"});
   if (!s.no_reg.empty())
-    ablations.push_back({"FreeMo without L_reg (ablation)", s.no_reg, "the model of --ablation-no-reg"});
+    ablations.push_back({"FreeMo without L_reg (ablation)", s.no_reg, "the model of --ablation-no-reg", "no_reg"});
   std::vector<io::Checkpoint> ablation_ckpts;
   for (const auto& a : ablations) ablation_ckpts.push_back(io::load_checkpoint(a.path));
   std::optional<io::Checkpoint> regression;
@@ -285,24 +350,25 @@ inline int run(const Settings& s) {
     tick("generated with " + fs::path(path).filename().string());
     return m;
   };
-  rows.push_back({"FreeMo", "the model: " + s.model, gen(ckpt, s.model, false), {}});
+  rows.push_back({"FreeMo", "the model: " + s.model, "freemo", gen(ckpt, s.model, false), {}});
   if (regression)
     rows.push_back({"Deterministic regression (FreeMo without its VAE)",
                     "the model of --regression, trained with `freemo train --no-vae` (z = 0 at every chunk, no "
                     "L_vae): " + s.regression,
-                    gen(*regression, s.regression, false),
+                    "regression", gen(*regression, s.regression, false),
                     {}});
   rows.push_back({"FreeMo, all codes 0 (z = 0)",
                   "the model generated with every switch code 0: z = 0 everywhere, G_r added at every chunk",
-                  gen(ckpt, s.model, true),
+                  "all_codes_0", gen(ckpt, s.model, true),
                   {}});
   for (std::size_t a = 0; a < ablations.size(); ++a)
-    rows.push_back({ablations[a].name, ablations[a].note + ": " + ablations[a].path,
+    rows.push_back({ablations[a].name, ablations[a].note + ": " + ablations[a].path, ablations[a].file,
                     gen(ablation_ckpts[a], ablations[a].path, false), {}});
   {
-    Row lsv{"Last-step Velocity", "one sequence per clip", {}, {}}, mv{"Mean Velocity", "one sequence per clip (signed "
-                                                                                           "mean velocity)", {}, {}};
-    Row rr{"Random real window (training split)", "", {}, {}}, gt{"Ground truth (reference)", "the clips themselves", {}, {}};
+    Row lsv{"Last-step Velocity", "one sequence per clip", "last_step_velocity", {}, {}};
+    Row mv{"Mean Velocity", "one sequence per clip (signed mean velocity)", "mean_velocity", {}, {}};
+    Row rr{"Random real window (training split)", "", "random_real_window", {}, {}};
+    Row gt{"Ground truth (reference)", "the clips themselves", "ground_truth", {}, {}};
     Rng rng(s.metric_seed);
     for (const ClipInput& c : clips) {
       lsv.motion.push_back(eval::as_samples("eval", "baseline", eval::last_step_velocity(c.gt, 25)));
@@ -317,6 +383,8 @@ inline int run(const Settings& s) {
     rows.push_back(std::move(rr));
     rows.push_back(std::move(gt));
   }
+
+  if (!s.save_samples.empty()) save_samples(s.save_samples, real, rows);
 
   // FGD's autoencoder on the training split's real windows (the fixed protocol).
   eval::FgdTrainOptions fo;
@@ -335,6 +403,8 @@ inline int run(const Settings& s) {
 
   const auto pts = eval::arm_hand_points();
   const auto arms = arm_points();
+  Tensor<float> real_mean_pose, real_motion;
+  if (s.quality_views) real_mean_pose = eval::mean_pose_windows(real), real_motion = eval::motion_windows(real);
   const eval::LvdOptions lo{};
   const eval::BeatAlignOptions bo{.sigma = 0.1, .fps = card.fps, .order = 3};
   nlohmann::ordered_json report;
@@ -346,6 +416,12 @@ inline int run(const Settings& s) {
   report["metric_seed"] = s.metric_seed;
   report["seams_smoothed"] = s.smooth_seams;
   report["real_train_windows"] = real.shape()[0];
+  {
+    const eval::MotionEnergy e = eval::motion_energy(eval::select_points(real, pts));
+    report["real_train_motion_energy"] = {{"velocity", e.velocity}, {"acceleration", e.acceleration}};
+  }
+  report["quality_views"] = s.quality_views;
+  if (!s.save_samples.empty()) report["samples_saved"] = s.save_samples;
   report["fgd_encoder"] = {{"protocol", eval::fgd_protocol_name}, {"final_loss", ae.final_loss()}};
   if (!s.save_fgd_encoder.empty()) report["fgd_encoder"]["saved"] = s.save_fgd_encoder;
   report["clips"] = nlohmann::ordered_json::array();
@@ -381,6 +457,8 @@ inline int run(const Settings& s) {
     j["beat_align"] = ba_sum / n;
     const Tensor<float> w = join(parts);
     j["windows"] = w.shape()[0];
+    const eval::MotionEnergy energy = eval::motion_energy(eval::select_points(w, pts));
+    j["motion_energy"] = {{"velocity", energy.velocity}, {"acceleration", energy.acceleration}};
     if (w.shape()[0] >= 2 && gt_windows.shape()[0] >= 2) j["fgd"] = ae.fgd(gt_windows, w);
     if (w.shape()[0] >= quality_count && quality_count >= 4 && real.shape()[0] >= 4) {
       eval::QualityTrainOptions qo;
@@ -392,9 +470,19 @@ inline int run(const Settings& s) {
       j["quality"] = {{"protocol", eval::quality_at_count_protocol_name}, {"score", q.score},
                       {"score_min", q.score_min}, {"score_max", q.score_max},
                       {"heldout_accuracy", q.heldout_accuracy}, {"windows", q.count}, {"repeats", q.repeats}};
+      j["quality"]["score_se"] = q.score_se;
       j["quality_all_windows"] = {{"protocol", eval::quality_protocol_name}, {"score", all.score},
                                   {"heldout_accuracy", all.heldout_accuracy}, {"heldout_generated",
                                   all.heldout_generated}};
+      if (s.quality_views) {
+        const auto view = [&](const Tensor<float>& r, const Tensor<float>& g) {
+          const eval::QualityAtCountResult v =
+              eval::QualityClassifier<>::evaluate_at_count(r, g, quality_count, s.quality_repeats, qo);
+          return nlohmann::ordered_json{{"score", v.score}, {"score_se", v.score_se}};
+        };
+        j["quality_views"] = {{"mean_pose", view(real_mean_pose, eval::mean_pose_windows(w))},
+                              {"motion", view(real_motion, eval::motion_windows(w))}};
+      }
     } else {
       j["quality_skipped"] = "the protocol needs at least " + std::to_string(std::max<std::size_t>(4, quality_count)) +
                              " windows of 25 frames on the row's side and 4 real ones (this row " +
@@ -414,7 +502,7 @@ inline int run(const Settings& s) {
       "quality (" + std::string(eval::quality_at_count_protocol_name) + "): mean P(real) on held-out windows of the "
       "row, classifier trained against the training split's real windows, at the ground truth's window count (" +
       std::to_string(quality_count) + " windows drawn from the row, " + std::to_string(s.quality_repeats) +
-      " repeats, mean); 0.5 = indistinguishable. "
+      " repeats, mean); the rows of real motion (random real window, ground truth) show what real motion scores. "
       "The JSON report also has the " + std::string(eval::quality_protocol_name) + " score on all the row's windows"};
   const std::string text = ext == ".json" ? report.dump(2) + "\n" : markdown(report);
   io::write_file_atomically(s.output, text);
@@ -452,6 +540,10 @@ inline Command add_eval(CLI::App& app) {
                   "Classifier runs averaged in the quality score (freemo-quality-v2: 16; fewer are faster, noisier)");
   cmd->add_option("--save-fgd-encoder", s->save_fgd_encoder,
                   "Save the FGD autoencoder this run trains (freemo metrics --fgd-encoder takes it)");
+  cmd->add_flag("--quality-views", s->quality_views,
+                "Also score the windows' mean poses alone and their motion alone (what tells the row from real motion)");
+  cmd->add_option("--save-samples", s->save_samples,
+                  "Write every row's sequences and the real training windows to this folder as .npy files");
   cmd->add_flag("--smooth-seams", s->smooth_seams,
                 "Smooth the seams of every generated row as the official visualisation does (draw_utils smooth)");
   cmd->add_flag("--no-progress", s->no_progress, "No progress bar");

@@ -8,6 +8,8 @@
 #                             the switch has a 1 (z = 0 at every chunk); a model with its VAE is refused
 #   cli.eval.keyword          a .TextGrid next to the audio selects the keyword switch
 #   cli.*.smooth_seams        --smooth-seams of eval (the report says so) and of generate (the summary line)
+#   cli.eval.save_samples*    --save-samples writes every row's .npy files, which freemo metrics reads
+#   cli.eval.quality_*        the quality in detail (standard error, range, motion energy) and --quality-views
 #   cli.eval.refuses.*        bad options and manifests
 # Included by examples/CMakeLists.txt (FREEMO_CLI: the program's target; FREEMO_SOURCE_DIR: the repository root).
 set(_fx "${FREEMO_SOURCE_DIR}/tests/fixtures")
@@ -24,29 +26,33 @@ file(WRITE "${_dir}/no_test.txt" "${_fx}/audio/speech_a.wav ${_fx}/dataset/clip_
 file(WRITE "${_dir}/no_train.txt" "${_fx}/audio/speech_b.wav ${_fx}/dataset/clip_c.npy test\n")
 set(_common --model ${_model} --samples 4 --quality-repeats 2 --no-progress)  # 2 quality repeats: fast
 
-add_test(NAME cli.eval.md COMMAND ${FREEMO_CLI} eval ${_common} --manifest ${_manifest} -o ${_dir}/eval.md)
-set_tests_properties(cli.eval.md PROPERTIES FIXTURES_REQUIRED cli_trained FIXTURES_SETUP cli_eval_md
-                     PASS_REGULAR_EXPRESSION "wrote [^\n]*eval\\.md: 1 clips, 6 rows; FreeMo LVD [0-9.e-]+, Mean Velocity LVD [0-9.e-]+")
-add_test(NAME cli.eval.md_table COMMAND ${CMAKE_COMMAND} -E cat ${_dir}/eval.md)
-set_tests_properties(cli.eval.md_table PROPERTIES FIXTURES_REQUIRED cli_eval_md
-                     PASS_REGULAR_EXPRESSION "switch prosody [01][01], [^\n]*\n.*\\| FreeMo \\| [0-9.e+-]+ \\| [0-9.e+-]+ \\| [0-9.e+-]+ \\| [0-9.e+-]+ \\| [0-9.e+-]+ \\| [0-9.e+-]+ \\| [0-9.e+-]+ \\|\n\\| FreeMo, all codes 0 \\(z = 0\\) \\| [0-9.e+-]+ \\| (0|[0-9.]+e-(0[6-9]|[1-9][0-9])) \\|.*\n\\| Last-step Velocity \\| [0-9.e+-]+ \\| – \\|.*\n\\| Mean Velocity \\|.*\n\\| Random real window \\(training split\\) \\|.*\n\\| Ground truth \\(reference\\) \\|")
-add_test(NAME cli.eval.json COMMAND ${FREEMO_CLI} eval ${_common} --manifest ${_manifest} --ablation-no-rhythm ${_model}
-                                    --ablation-no-reg ${_model} --save-fgd-encoder ${_dir}/fgd.freemo -o ${_dir}/eval.json)
-set_tests_properties(cli.eval.json PROPERTIES FIXTURES_REQUIRED cli_trained FIXTURES_SETUP cli_eval_json
-                     PASS_REGULAR_EXPRESSION "1 clips, 8 rows")
+# _freemo_eval_report(NAME NEEDS REPORT RUN_REGEX SHOW_NAME SHOW_REGEX EVAL_OPTIONS...): cli.eval.NAME runs
+# `freemo eval ${_common} EVAL_OPTIONS... -o REPORT` (fixtures NEEDS; it sets up cli_eval_NAME) and checks its summary
+# line, cli.eval.SHOW_NAME prints REPORT and checks its text.
+function(_freemo_eval_report name needs report run_regex show_name show_regex)
+  add_test(NAME cli.eval.${name} COMMAND ${FREEMO_CLI} eval ${_common} ${ARGN} -o ${report})
+  set_tests_properties(cli.eval.${name} PROPERTIES FIXTURES_REQUIRED "${needs}" FIXTURES_SETUP cli_eval_${name}
+                       PASS_REGULAR_EXPRESSION "${run_regex}")
+  add_test(NAME cli.eval.${show_name} COMMAND ${CMAKE_COMMAND} -E cat ${report})
+  set_tests_properties(cli.eval.${show_name} PROPERTIES FIXTURES_REQUIRED cli_eval_${name}
+                       PASS_REGULAR_EXPRESSION "${show_regex}")
+endfunction()
+
+_freemo_eval_report(md cli_trained ${_dir}/eval.md
+  "wrote [^\n]*eval\\.md: 1 clips, 6 rows; FreeMo LVD [0-9.e-]+, Mean Velocity LVD [0-9.e-]+"
+  md_table
+  "switch prosody [01][01], [^\n]*\n.*\\| FreeMo \\| [0-9.e+-]+ \\| [0-9.e+-]+ \\| [0-9.e+-]+ \\| [0-9.e+-]+ \\| [0-9.e+-]+ \\| [0-9.e+-]+ \\| [0-9.e+-]+ \\|\n\\| FreeMo, all codes 0 \\(z = 0\\) \\| [0-9.e+-]+ \\| (0|[0-9.]+e-(0[6-9]|[1-9][0-9])) \\|.*\n\\| Last-step Velocity \\| [0-9.e+-]+ \\| – \\|.*\n\\| Mean Velocity \\|.*\n\\| Random real window \\(training split\\) \\|.*\n\\| Ground truth \\(reference\\) \\|"
+  --manifest ${_manifest})
+_freemo_eval_report(json cli_trained ${_dir}/eval.json "1 clips, 8 rows"
+  json_rows "\"method\": \"FreeMo\",.*\"method\": \"FreeMo without L_r \\(ablation\\)\",.*\"method\": \"FreeMo without L_reg \\(ablation\\)\",.*\"method\": \"Mean Velocity\""
+  --manifest ${_manifest} --ablation-no-rhythm ${_model} --ablation-no-reg ${_model}
+  --save-fgd-encoder ${_dir}/fgd.freemo)
 add_test(NAME cli.eval.fgd_encoder_saved COMMAND ${FREEMO_CLI} inspect ${_dir}/fgd.freemo)
 set_tests_properties(cli.eval.fgd_encoder_saved PROPERTIES FIXTURES_REQUIRED cli_eval_json
                      PASS_REGULAR_EXPRESSION "protocol = freemo-fgd-v1")
-add_test(NAME cli.eval.json_rows COMMAND ${CMAKE_COMMAND} -E cat ${_dir}/eval.json)
-set_tests_properties(cli.eval.json_rows PROPERTIES FIXTURES_REQUIRED cli_eval_json
-                     PASS_REGULAR_EXPRESSION "\"method\": \"FreeMo\",.*\"method\": \"FreeMo without L_r \\(ablation\\)\",.*\"method\": \"FreeMo without L_reg \\(ablation\\)\",.*\"method\": \"Mean Velocity\"")
-add_test(NAME cli.eval.keyword COMMAND ${FREEMO_CLI} eval ${_common} --manifest ${_dir}/kw/manifest.txt
-                                       -o ${_dir}/kw/eval.md)
-set_tests_properties(cli.eval.keyword PROPERTIES FIXTURES_REQUIRED cli_trained FIXTURES_SETUP cli_eval_kw
-                     PASS_REGULAR_EXPRESSION "wrote [^\n]*eval\\.md: 1 clips")
-add_test(NAME cli.eval.keyword_codes COMMAND ${CMAKE_COMMAND} -E cat ${_dir}/kw/eval.md)
-set_tests_properties(cli.eval.keyword_codes PROPERTIES FIXTURES_REQUIRED cli_eval_kw
-                     PASS_REGULAR_EXPRESSION "switch keyword \\(speech\\.TextGrid\\) 101")
+_freemo_eval_report(keyword cli_trained ${_dir}/kw/eval.md "wrote [^\n]*eval\\.md: 1 clips"
+  keyword_codes "switch keyword \\(speech\\.TextGrid\\) 101"
+  --manifest ${_dir}/kw/manifest.txt)
 
 # The deterministic regression baseline: a model trained without its VAE, its row in the report.
 add_test(NAME cli.train.no_vae COMMAND ${FREEMO_CLI} train --manifest ${_manifest} --preset small --batch 4 --steps 2
@@ -56,31 +62,46 @@ set_tests_properties(cli.train.no_vae PROPERTIES FIXTURES_SETUP cli_regression
 add_test(NAME cli.train.no_vae_recorded COMMAND ${FREEMO_CLI} inspect ${_dir}/regression.freemo)
 set_tests_properties(cli.train.no_vae_recorded PROPERTIES FIXTURES_REQUIRED cli_regression
                      PASS_REGULAR_EXPRESSION "freemo\\.latent = off.*train\\.no_vae = 1")
-add_test(NAME cli.eval.regression COMMAND ${FREEMO_CLI} eval ${_common} --manifest ${_manifest}
-                                          --regression ${_dir}/regression.freemo -o ${_dir}/regression.md)
-set_tests_properties(cli.eval.regression PROPERTIES FIXTURES_REQUIRED "cli_trained;cli_regression"
-                     FIXTURES_SETUP cli_eval_regression PASS_REGULAR_EXPRESSION "1 clips, 7 rows")
-add_test(NAME cli.eval.regression_row COMMAND ${CMAKE_COMMAND} -E cat ${_dir}/regression.md)
-set_tests_properties(cli.eval.regression_row PROPERTIES FIXTURES_REQUIRED cli_eval_regression
-                     PASS_REGULAR_EXPRESSION "switch prosody (1[01]|01), [^\n]*\n.*\\| Deterministic regression \\(FreeMo without its VAE\\) \\| [0-9.e+-]+ \\| (0|[0-9.]+e-(0[6-9]|[1-9][0-9])) \\|")
+_freemo_eval_report(regression "cli_trained;cli_regression" ${_dir}/regression.md "1 clips, 7 rows"
+  regression_row
+  "switch prosody (1[01]|01), [^\n]*\n.*\\| Deterministic regression \\(FreeMo without its VAE\\) \\| [0-9.e+-]+ \\| (0|[0-9.]+e-(0[6-9]|[1-9][0-9])) \\|"
+  --manifest ${_manifest} --regression ${_dir}/regression.freemo)
 
 # --switch-rate: the prosody switch at a rate (1 of the test clip's 2 chunks at 0.5).
-add_test(NAME cli.eval.switch_rate COMMAND ${FREEMO_CLI} eval ${_common} --manifest ${_manifest} --switch-rate 0.5
-                                           -o ${_dir}/rate.md)
-set_tests_properties(cli.eval.switch_rate PROPERTIES FIXTURES_REQUIRED cli_trained FIXTURES_SETUP cli_eval_rate
-                     PASS_REGULAR_EXPRESSION "1 clips, 6 rows")
-add_test(NAME cli.eval.switch_rate_codes COMMAND ${CMAKE_COMMAND} -E cat ${_dir}/rate.md)
-set_tests_properties(cli.eval.switch_rate_codes PROPERTIES FIXTURES_REQUIRED cli_eval_rate
-                     PASS_REGULAR_EXPRESSION "switch prosody at rate 0\\.50*[1-9]*  *(01|10),")
+_freemo_eval_report(switch_rate cli_trained ${_dir}/rate.md "1 clips, 6 rows"
+  switch_rate_codes "switch prosody at rate 0\\.50*[1-9]*  *(01|10),"
+  --manifest ${_manifest} --switch-rate 0.5)
 
 # The official visualisation's seam smoothing (its numbers: tests/test_generate.cpp).
-add_test(NAME cli.eval.smooth_seams COMMAND ${FREEMO_CLI} eval ${_common} --manifest ${_manifest} --smooth-seams
-                                            -o ${_dir}/smooth.md)
-set_tests_properties(cli.eval.smooth_seams PROPERTIES FIXTURES_REQUIRED cli_trained FIXTURES_SETUP cli_eval_smooth
-                     PASS_REGULAR_EXPRESSION "1 clips, 6 rows")
-add_test(NAME cli.eval.smooth_seams_noted COMMAND ${CMAKE_COMMAND} -E cat ${_dir}/smooth.md)
-set_tests_properties(cli.eval.smooth_seams_noted PROPERTIES FIXTURES_REQUIRED cli_eval_smooth
-                     PASS_REGULAR_EXPRESSION "chunk seams smoothed as the official visualisation")
+_freemo_eval_report(smooth_seams cli_trained ${_dir}/smooth.md "1 clips, 6 rows"
+  smooth_seams_noted "chunk seams smoothed as the official visualisation"
+  --manifest ${_manifest} --smooth-seams)
+# The quality in detail: every row's standard error, range and motion energy; --quality-views adds the two views.
+add_test(NAME cli.eval.quality_detail COMMAND ${CMAKE_COMMAND} -E cat ${_dir}/eval.md)
+set_tests_properties(cli.eval.quality_detail PROPERTIES FIXTURES_REQUIRED cli_eval_md
+                     PASS_REGULAR_EXPRESSION "\\| method \\| quality \\| ± s\\.e\\. \\| repeats' range \\| mean abs\\. velocity \\| mean abs\\. acceleration \\|\n[^\n]*\n\\| real training windows \\(the classifier's real side\\) \\| – \\| – \\| – \\| [0-9.e-]+ \\| [0-9.e-]+ \\|\n\\| FreeMo \\| [0-9.e-]+ \\| [0-9.e-]+ \\| [0-9.e-]+ – [0-9.e-]+ \\| [0-9.e-]+ \\| [0-9.e-]+ \\|")
+_freemo_eval_report(quality_views cli_trained ${_dir}/views.json "1 clips, 6 rows"
+  quality_views_scores "\"method\": \"FreeMo\",.*\"quality_views\": {\n *\"mean_pose\": {\n *\"score\": [0-9.e-]+,\n *\"score_se\": [0-9.e-]+\n *},\n *\"motion\": {\n *\"score\": [0-9.e-]+,"
+  --manifest ${_manifest} --quality-views)
+_freemo_eval_report(quality_views_md cli_trained ${_dir}/views.md "1 clips, 6 rows"
+  quality_views_columns
+  "\\| repeats' range \\| mean pose only \\| ± s\\.e\\. \\| motion only \\| ± s\\.e\\. \\|.*\n\\| FreeMo \\|( [0-9.e-]+ \\|)( [0-9.e-]+ \\|) [0-9.e-]+ – [0-9.e-]+ \\|( [0-9.e-]+ \\|)( [0-9.e-]+ \\|)( [0-9.e-]+ \\|)( [0-9.e-]+ \\|)( [0-9.e-]+ \\|)( [0-9.e-]+ \\|)\n"
+  --manifest ${_manifest} --quality-views)
+
+# --save-samples: every row's sequences and the real training windows as .npy files that other tools read.
+_freemo_eval_report(save_samples cli_trained ${_dir}/samples.md "1 clips, 6 rows"
+  save_samples_noted "every row's sequences saved in `[^`]*samples` \\(--save-samples\\)"
+  --manifest ${_manifest} --save-samples ${_dir}/samples)
+set(_saved real_train_windows freemo.clip0 all_codes_0.clip0 last_step_velocity.clip0 mean_velocity.clip0
+           random_real_window.clip0 ground_truth.clip0)
+list(TRANSFORM _saved PREPEND "${_dir}/samples/")
+list(TRANSFORM _saved APPEND ".npy")
+add_test(NAME cli.eval.save_samples_files COMMAND ${CMAKE_COMMAND} -E md5sum ${_saved})  # fails if one is missing
+set_tests_properties(cli.eval.save_samples_files PROPERTIES FIXTURES_REQUIRED cli_eval_save_samples)
+add_test(NAME cli.eval.save_samples_readable COMMAND ${FREEMO_CLI} metrics --pred ${_dir}/samples/freemo.clip0.npy
+                                                     --gt ${_dir}/samples/ground_truth.clip0.npy)
+set_tests_properties(cli.eval.save_samples_readable PROPERTIES FIXTURES_REQUIRED cli_eval_save_samples
+                     PASS_REGULAR_EXPRESSION "\"samples\": 4")
 add_test(NAME cli.generate.smooth_seams COMMAND ${FREEMO_CLI} generate ${_fx}/audio/speech_a.wav --model ${_model}
                                                 --samples 2 --smooth-seams -o ${_dir}/smooth.npy)
 set_tests_properties(cli.generate.smooth_seams PROPERTIES FIXTURES_REQUIRED cli_trained
@@ -94,6 +115,7 @@ foreach(_bad "extension;--manifest ${_manifest} -o ${_dir}/x.txt;-o must end in 
              "switch_rate;--manifest ${_manifest} --switch-rate 2 -o ${_dir}/x.md;--switch-rate must be in \\[0, 1\\]"
              "repeats;--manifest ${_manifest} --quality-repeats 0 -o ${_dir}/x.md;--quality-repeats must be positive"
              "regression_with_vae;--manifest ${_manifest} --regression ${_model} -o ${_dir}/x.md;was trained with its VAE"
+             "save_samples_not_a_folder;--manifest ${_manifest} --save-samples ${FREEMO_SOURCE_DIR}/LICENSE -o ${_dir}/x.md;cannot make the --save-samples folder"
              "not_a_model;--manifest ${_manifest} --ablation-no-reg ${FREEMO_SOURCE_DIR}/LICENSE -o ${_dir}/x.md;not a freemo checkpoint")
   list(GET _bad 0 _name)
   list(GET _bad 1 _args)

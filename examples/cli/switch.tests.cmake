@@ -18,6 +18,14 @@ add_test(NAME cli.switch.prosody COMMAND ${FREEMO_CLI} switch ${_audio}/speech_a
 set_tests_properties(cli.switch.prosody PROPERTIES PASS_REGULAR_EXPRESSION "^011\n$")
 add_test(NAME cli.switch.default_without_textgrid COMMAND ${FREEMO_CLI} switch ${_audio}/speech_a.wav)
 set_tests_properties(cli.switch.default_without_textgrid PROPERTIES PASS_REGULAR_EXPRESSION "^011\n$")
+# --rate: the chunks with the most onsets (5, 8, 6): round(0.34 * 3) = 1 -> chunk 1; round(2/3 * 3) = 2 -> 1 and 2;
+# 1 -> every chunk.
+foreach(_rate "0.34;010" "0.6667;011" "1;111")
+  list(GET _rate 0 _r)
+  list(GET _rate 1 _code)
+  add_test(NAME cli.switch.prosody_rate_${_r} COMMAND ${FREEMO_CLI} switch ${_audio}/speech_a.wav --rate ${_r})
+  set_tests_properties(cli.switch.prosody_rate_${_r} PROPERTIES PASS_REGULAR_EXPRESSION "^${_code}\n$")
+endforeach()
 # The FLAC copy holds the same samples: the same codes.
 add_test(NAME cli.switch.flac COMMAND ${FREEMO_CLI} switch ${_audio}/speech_a.flac)
 set_tests_properties(cli.switch.flac PROPERTIES PASS_REGULAR_EXPRESSION "^011\n$")
@@ -45,6 +53,15 @@ _freemo_switch_fails(keyword_needs_textgrid
                      switch ${_audio}/speech_a.wav --detector keyword)
 _freemo_switch_fails(unknown_detector "^freemo: switch: unknown detector 'words' \\(choose keyword or prosody\\)\n$"
                      switch ${_audio}/speech_a.wav --detector words)
+_freemo_switch_fails(rate_keyword "^freemo: switch: --rate is an option of the prosody detector\n$"
+                     switch ${_audio}/speech_a.wav --textgrid ${_tg}/speech_a.TextGrid --rate 0.5)
+_freemo_switch_fails(rate_range "^freemo: switch: --rate must be in \\(0, 1\\], got 1\\.5[0-9]*\n$"
+                     switch ${_audio}/speech_a.wav --rate 1.5)
+# A rate that is not a number: the command line parser's refusal (exit status 104, like every unparsable option).
+add_test(NAME cli.switch.rate_not_number COMMAND ${FREEMO_CLI} switch ${_audio}/speech_a.wav --rate half)
+set_tests_properties(cli.switch.rate_not_number PROPERTIES WILL_FAIL TRUE)
+add_test(NAME cli.switch.rate_not_number.message COMMAND ${FREEMO_CLI} switch ${_audio}/speech_a.wav --rate half)
+set_tests_properties(cli.switch.rate_not_number.message PROPERTIES PASS_REGULAR_EXPRESSION "Could not convert: --rate = half")
 _freemo_switch_fails(missing_audio "^freemo: cannot read audio file '.*no_such\\.wav': no such file\n$"
                      switch ${_audio}/no_such.wav)
 _freemo_switch_fails(missing_audio_keyword "^freemo: cannot read audio file '.*no_such\\.wav': no such file\n$"

@@ -5,7 +5,7 @@
 # with and without the official seam smoothing. A model already in OUT_DIR is reused (training is deterministic:
 # the same command gives the same file), so an interrupted run can be started again.
 # Usage: bash examples/zeggs/evaluate.sh [DATA_DIR] [OUT_DIR]    env: FREEMO (default build/bin/freemo)
-# About 12 min on 2 cores; the reports: OUT_DIR/eval_*.md, the FGD autoencoder they use: OUT_DIR/fgd_encoder.freemo
+# About 15 min on 2 cores; the reports: OUT_DIR/eval_*.md, the FGD autoencoder they use: OUT_DIR/fgd_encoder.freemo
 # (the fixed protocol freemo-fgd-v1 on the training split's windows, seed 1; the same file every run).
 set -euo pipefail
 root=$(cd "$(dirname "$0")/../.." && pwd)
@@ -57,6 +57,14 @@ for steps in 2000 4000; do
   "$freemo" eval --model "zeggs$steps.freemo" --regression "novae$steps.freemo" --manifest eval_manifest.txt \
     --split test --samples 64 --switch-rate 0.1155 --smooth-seams --no-progress -o "eval_${steps}_rate_smoothed.md"
 done
+# What the classifier tells the model's windows by (--quality-views), the rows' sequences kept as .npy files, and
+# the model on its own training clip (--split train: the audio it was fitted to).
+"$freemo" eval --model zeggs4000.freemo --regression novae4000.freemo --manifest eval_manifest.txt \
+  --split test --samples 64 --smooth-seams --quality-views --save-samples samples_4000_smoothed --no-progress \
+  -o eval_4000_views.md
+"$freemo" eval --model zeggs4000.freemo --regression novae4000.freemo --manifest eval_manifest.txt \
+  --split train --samples 64 --smooth-seams --quality-views --no-progress -o eval_4000_train_clip.md
 "$freemo" eval --model abl500.freemo --ablation-no-rhythm abl500_no_rhythm.freemo --ablation-no-reg abl500_no_reg.freemo \
   --manifest eval_manifest.txt --split test --samples 64 --no-progress -o eval_ablations_500.md
-echo "evaluate.sh: reports in $out: eval_{2000,4000}{,_smoothed,_rate_smoothed}.md eval_ablations_500.md"
+echo "evaluate.sh: reports in $out: eval_{2000,4000}{,_smoothed,_rate_smoothed}.md eval_4000_views.md" \
+  "eval_4000_train_clip.md eval_ablations_500.md"

@@ -127,6 +127,12 @@ def mean_velocity(gt, seed=25, absolute=False):
     return x
 
 
+def motion_energy(x):
+    """Mean |x_{t+1} - x_t| and mean |x_{t+2} - 2 x_{t+1} + x_t| over samples, frames and dims."""
+    x = x if x.ndim == 3 else x[None]
+    return np.abs(np.diff(x, 1, axis=1)).mean(), np.abs(np.diff(x, 2, axis=1)).mean()
+
+
 def save(case, **arrays):
     d = os.path.join(OUT, case)
     os.makedirs(d, exist_ok=True)
@@ -174,6 +180,10 @@ def main():
     save("baselines", gt=gt, last_step=last_step_velocity(gt), mean_velocity=mean_velocity(gt),
          mean_abs_velocity=mean_velocity(gt, absolute=True), last_step_seed5=last_step_velocity(gt, 5))
     cli_fixtures(rng)
+    # Motion energy: 3 samples x 30 frames x 5 dims (drawn after the CLI fixtures, so those stay as they were)
+    m = np.cumsum(rng.normal(size=(3, 30, 5)), axis=1)
+    v, a = motion_energy(m)
+    save("motion_energy", motion=m, velocity=v, acceleration=a)
     print("wrote", os.path.normpath(OUT))
 
 

@@ -1,7 +1,8 @@
 // Quality: FreeMo's realism score (paper §4 "Diversity and Quality", after Aliakbarian et al. [2]): a binary
 // classifier trained to tell real motion windows from generated ones; the score is its mean probability of "real"
-// on held-out generated windows. 0.5 means the classifier cannot tell them apart (FreeMo reports 0.502, the
-// deterministic baselines 0.16-0.38); the official repository does not contain the classifier
+// on held-out generated windows (FreeMo reports 0.502, the deterministic baselines 0.16-0.38, no score of real motion).
+// What real motion scores depends on the window count: at the 10 windows of a 10 s clip a real clip scores about
+// 0.97 under v2 below, not 0.5, because the classifier is trained on 5 of them; the official repository does not contain the classifier
 // (../reference/freemo-official-code.md §7), so the kit fixes its protocol (docs/evaluation.md "Quality protocol"):
 //
 //   input     windows of 25 frames x 108 dims, standardised with the real windows' statistics (window_input.hpp)
@@ -18,7 +19,9 @@
 // windows). Rows of an evaluation are only comparable at one window count, so `evaluate_at_count` (protocol
 // freemo-quality-v2, used by `freemo eval`) runs the protocol above `repeats` (16) times on `count` windows drawn
 // without replacement from the generated ones (all of them when there are exactly `count`; freemo::Rng(seed + 7919
-// + r) draws them), with the classifier seed + r, and averages the scores and held-out accuracies.
+// + r) draws them), with the classifier seed + r, and averages the scores and held-out accuracies. The repeats
+// differ a lot (on ZEGGS the model's 16 scores span 0.2-0.8: which 5 windows are held out matters), so the
+// result also carries the standard error of the mean; 64 repeats halve it.
 //
 // A classifier trained once (train()) can also be saved and applied to other generated windows
 // (probability_real()): then every window given is scored. Other sizes are template arguments; QualityClassifier<>
@@ -72,6 +75,8 @@ struct QualityResult {
 struct QualityAtCountResult {
   double score = 0;              ///< mean over the repeats of the v1 score
   double score_min = 0, score_max = 0;
+  double score_se = 0;           ///< standard error of that mean: the repeats' sample deviation / sqrt(repeats)
+  std::vector<double> scores;    ///< each repeat's v1 score
   double heldout_accuracy = 0;   ///< mean over the repeats
   std::size_t count = 0, repeats = 0;
 };
@@ -140,12 +145,18 @@ class QualityClassifier {
       ro.seed = o.seed + r;
       const QualityResult q = evaluate(real, drawn, ro);
       res.score += q.score;
+      res.scores.push_back(q.score);
       res.heldout_accuracy += q.heldout_accuracy;
       res.score_min = std::min(res.score_min, q.score);
       res.score_max = std::max(res.score_max, q.score);
     }
     res.score /= double(repeats);
     res.heldout_accuracy /= double(repeats);
+    if (repeats > 1) {
+      double ss = 0;
+      for (double v : res.scores) ss += (v - res.score) * (v - res.score);
+      res.score_se = std::sqrt(ss / double(repeats - 1) / double(repeats));
+    }
     return res;
   }
 
