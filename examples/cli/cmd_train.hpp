@@ -35,6 +35,7 @@ struct Settings {
   std::size_t batch = 64, threads = 0, shards = 0, stride = 1;
   double lr = 1e-4;
   double label_scale = 0;  ///< > 0: auto_label's length and speed thresholds times this, for every clip
+  double anneal_decay = -1;  ///< in [0, 1): the decay of the annealed loss weights (paper: 0.99995); < 0: the losses' own schedule
   bool resume = false, no_progress = false, slim = false;
   bool no_rhythm_loss = false, no_reg_loss = false;  ///< ablations (paper Table 5): L_r / L_reg weight 0
   bool no_vae = false;  ///< the deterministic regression baseline (paper Table 1): the model without its VAE
@@ -59,6 +60,7 @@ inline std::map<std::string, std::string> run_metadata(const Settings& s, std::s
   if (s.no_reg_loss) m["train.no_reg_loss"] = "1";
   if (s.no_vae) m["train.no_vae"] = "1";
   if (s.label_scale > 0) m["train.label_scale"] = num(s.label_scale);
+  if (s.anneal_decay >= 0) m["train.anneal_decay"] = num(s.anneal_decay);
   return m;
 }
 
@@ -102,6 +104,14 @@ inline void adopt_run_options(Settings& s, const std::map<std::string, std::stri
       throw value_error("--resume: --label-scale differs from the run in '" + path + "' (" + it->second + ")");
     s.label_scale = stored;
   }
+  if (auto it = meta.find("train.anneal_decay"); it != meta.end()) {
+    const double stored = std::stod(it->second);
+    if (s.cmd->count("--anneal-decay") && s.anneal_decay != stored)
+      throw value_error("--resume: --anneal-decay differs from the run in '" + path + "' (" + it->second + ")");
+    s.anneal_decay = stored;
+  } else if (s.cmd->count("--anneal-decay")) {
+    throw value_error("--resume: --anneal-decay differs from the run in '" + path + "' (the losses' own schedule)");
+  }
   auto p = meta.find("freemo.preset");
   if (p != meta.end()) {
     if (s.cmd->count("--preset") && p->second != s.preset)
@@ -138,6 +148,16 @@ int run(Settings s) {
   // reconstruction regulariser).
   if (s.no_rhythm_loss) topt.loss.audio.weight = 0;
   if (s.no_reg_loss) topt.loss.recon_input.weight = 0;
+  // The annealed weights (the paper-era KL and velocity weights, HEAD's KL) grow as w - (w - start) decay^step; the
+  // paper-era 0.99995 reaches 63 % of w after 20000 steps, 10 % after 2100: a short run can ask for a faster decay.
+  if (s.cmd->count("--anneal-decay")) {
+    if (!(s.anneal_decay >= 0 && s.anneal_decay < 1))
+      throw value_error("train: --anneal-decay must be in [0, 1), got " + num(s.anneal_decay));
+  }
+  if (s.anneal_decay >= 0)
+    for (model::LossWeight* w : {&topt.loss.keypoint, &topt.loss.kl, &topt.loss.zero_latent, &topt.loss.audio,
+                                 &topt.loss.recon_input, &topt.loss.velocity})
+      if (w->annealed) w->decay = s.anneal_decay;
   // The deterministic regression baseline: z = 0 in both modes, no L_vae (model/freemo.hpp, Window::latent).
   topt.latent = !s.no_vae;
 
@@ -266,6 +286,9 @@ inline Command add_train(CLI::App& app) {
   cmd->add_option("--label-scale", s->label_scale,
                   "Multiply auto_label's length and speed thresholds by this for every clip (data whose hands move "
                   "less than the TED speakers')");
+  cmd->add_option("--anneal-decay", s->anneal_decay,
+                  "Decay of the annealed loss weights, w - (w - start) D^step (paper-era 0.99995: 63 % of w after "
+                  "20000 steps; 0.999: after 1000)");
   cmd->add_flag("--no-reg-loss", s->no_reg_loss, "Ablation: train without L_reg (its weight 0; paper Table 5)");
   cmd->add_flag("--no-vae", s->no_vae,
                 "Baseline: the model with its VAE removed (z = 0 at every chunk, no L_vae), a deterministic regression");

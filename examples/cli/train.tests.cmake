@@ -36,10 +36,27 @@ add_test(NAME cli.train.resume_other_seed COMMAND ${FREEMO_CLI} train --resume -
                                                   -o ${_dir}/straight.freemo)
 set_tests_properties(cli.train.resume_other_seed PROPERTIES FIXTURES_REQUIRED cli_trained
                      PASS_REGULAR_EXPRESSION "freemo: --resume: --seed differs from the run in")
+# --anneal-decay: recorded in the file; a resume keeps it and refuses another; out of [0, 1) is refused.
+add_test(NAME cli.train.anneal_decay COMMAND ${FREEMO_CLI} train ${_common} --steps 2 --anneal-decay 0.5
+                                             -o ${_dir}/anneal.freemo)
+set_tests_properties(cli.train.anneal_decay PROPERTIES FIXTURES_SETUP cli_anneal
+                     PASS_REGULAR_EXPRESSION "wrote [^\n]*anneal\\.freemo \\(step 2\\)")
+add_test(NAME cli.train.anneal_decay_recorded COMMAND ${FREEMO_CLI} inspect ${_dir}/anneal.freemo)
+set_tests_properties(cli.train.anneal_decay_recorded PROPERTIES FIXTURES_REQUIRED cli_anneal
+                     PASS_REGULAR_EXPRESSION "train\\.anneal_decay = 0\\.5\n")
+add_test(NAME cli.train.anneal_decay_resume_other COMMAND ${FREEMO_CLI} train --resume --steps 3 --anneal-decay 0.9
+                                                          --no-progress -o ${_dir}/anneal.freemo)
+set_tests_properties(cli.train.anneal_decay_resume_other PROPERTIES FIXTURES_REQUIRED cli_anneal
+                     PASS_REGULAR_EXPRESSION "freemo: --resume: --anneal-decay differs from the run in [^\n]*\\(0\\.5\\)")
+add_test(NAME cli.train.anneal_decay_resume_added COMMAND ${FREEMO_CLI} train --resume --steps 6 --anneal-decay 0.9
+                                                          --no-progress -o ${_dir}/straight.freemo)
+set_tests_properties(cli.train.anneal_decay_resume_added PROPERTIES FIXTURES_REQUIRED cli_trained
+                     PASS_REGULAR_EXPRESSION "freemo: --resume: --anneal-decay differs from the run in [^\n]*own schedule")
 foreach(_bad "no_manifest;train --preset small -o ${_dir}/x.freemo;freemo: train: give --manifest FILE"
              "preset;train --manifest ${_manifest} --preset huge -o ${_dir}/x.freemo;unknown model preset 'huge'"
              "batch;train --manifest ${_manifest} --batch 64 --steps 1 -o ${_dir}/x.freemo;a step needs 64 of each"
              "resume_missing;train --resume -o ${_dir}/missing.freemo;missing\\.freemo"
+             "anneal_decay;train --manifest ${_manifest} --anneal-decay 1 --steps 1 -o ${_dir}/x.freemo;--anneal-decay must be in \\[0, 1\\), got 1"
              "unknown_option;train --manifest ${_manifest} --no-such-option -o ${_dir}/x.freemo;no-such-option")
   list(GET _bad 0 _name)
   list(GET _bad 1 _args)
