@@ -223,6 +223,7 @@ TEST_CASE("motion energy by hand and against numpy") {
   check_close(motion_energy(m).velocity, g("motion_energy", "velocity"));
   check_close(motion_energy(m).acceleration, g("motion_energy", "acceleration"));
   CHECK_THROWS_AS(motion_energy(Tensor<double>::from_shape({2, 3})), shape_error);
+  CHECK_THROWS_AS(motion_energy(Tensor<double>::from_shape({0, 5, 3})), shape_error);
   Tensor<double> bad = x;
   bad(2, 1) = std::numeric_limits<double>::quiet_NaN();
   CHECK_THROWS_AS(motion_energy(bad), value_error);

@@ -248,7 +248,10 @@ inline std::string markdown(const nlohmann::ordered_json& j) {
       else
         o << " – | – | – | – |";
     }
-    o << " " << fmt(r["motion_energy"]["velocity"]) << " | " << fmt(r["motion_energy"]["acceleration"]) << " |\n";
+    if (r.contains("motion_energy"))
+      o << " " << fmt(r["motion_energy"]["velocity"]) << " | " << fmt(r["motion_energy"]["acceleration"]) << " |\n";
+    else
+      o << " – | – |\n";
   }
   o << "\nNotes:\n\n";
   for (const auto& r : j["rows"])
@@ -457,8 +460,10 @@ inline int run(const Settings& s) {
     j["beat_align"] = ba_sum / n;
     const Tensor<float> w = join(parts);
     j["windows"] = w.shape()[0];
-    const eval::MotionEnergy energy = eval::motion_energy(eval::select_points(w, pts));
-    j["motion_energy"] = {{"velocity", energy.velocity}, {"acceleration", energy.acceleration}};
+    if (w.shape()[0] > 0) {
+      const eval::MotionEnergy energy = eval::motion_energy(eval::select_points(w, pts));
+      j["motion_energy"] = {{"velocity", energy.velocity}, {"acceleration", energy.acceleration}};
+    }
     if (w.shape()[0] >= 2 && gt_windows.shape()[0] >= 2) j["fgd"] = ae.fgd(gt_windows, w);
     if (w.shape()[0] >= quality_count && quality_count >= 4 && real.shape()[0] >= 4) {
       eval::QualityTrainOptions qo;

@@ -22,13 +22,13 @@ struct MotionEnergy {
   double acceleration = 0;  ///< mean |x_{t+2} - 2 x_{t+1} + x_t|
 };
 
-/// Of (frames, dims) or (samples, frames, dims), at least 3 frames; see the top of this file.
+/// Of (frames, dims) or (samples, frames, dims), at least one sample of 3 frames; see the top of this file.
 template <class T>
 MotionEnergy motion_energy(const Tensor<T>& motion) {
   const char* who = "freemo::eval::motion_energy";
-  const Tensor<T> s = as_samples(who, "motion", motion);
-  require_finite(who, "motion", s);
+  const Tensor<T> s = as_samples(who, "motion", motion);  // also checks that every value is finite
   const std::size_t n = s.shape()[0], frames = s.shape()[1], d = s.shape()[2];
+  if (n == 0) throw shape_error(std::string(who) + ": no motion (0 samples)");
   if (frames < 3)
     throw shape_error(std::string(who) + ": needs at least 3 frames for an acceleration, got " + std::to_string(frames));
   double v = 0, a = 0;
