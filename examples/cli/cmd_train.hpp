@@ -213,7 +213,7 @@ int run(Settings s) {
     if (!*log) throw io_error("train: cannot write the log '" + s.log + "'");
     if (!s.resume)
       *log << "kind,step,total,trans_total,trans_rec,trans_kl,trans_reg,trans_velocity,zero_total,zero_rec,"
-              "zero_latent,zero_rhythm,zero_reg,zero_velocity,grad_norm,lr\n";
+              "zero_latent,zero_rhythm,zero_reg,zero_velocity,grad_norm,lr,kl_weight,velocity_weight\n";
   }
   auto row = [&](const char* kind, std::uint64_t step, double total, const model::LossTerms& a,
                  const model::LossTerms& b, double norm, double lr) {
@@ -221,7 +221,7 @@ int run(Settings s) {
     *log << kind << ',' << step << ',' << num(total) << ',' << num(a.total) << ',' << num(a.rec) << ','
          << num(a.vae) << ',' << num(a.reg) << ',' << num(a.velocity) << ',' << num(b.total) << ',' << num(b.rec)
          << ',' << num(b.vae) << ',' << num(b.rhythm) << ',' << num(b.reg) << ',' << num(b.velocity) << ','
-         << num(norm) << ',' << num(lr) << '\n';
+         << num(norm) << ',' << num(lr) << ',' << num(a.w_vae) << ',' << num(a.w_velocity) << '\n';
   };
 
   model::RunOptions ro;

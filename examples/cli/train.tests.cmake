@@ -38,12 +38,17 @@ set_tests_properties(cli.train.resume_other_seed PROPERTIES FIXTURES_REQUIRED cl
                      PASS_REGULAR_EXPRESSION "freemo: --resume: --seed differs from the run in")
 # --anneal-decay: recorded in the file; a resume keeps it and refuses another; out of [0, 1) is refused.
 add_test(NAME cli.train.anneal_decay COMMAND ${FREEMO_CLI} train ${_common} --steps 2 --anneal-decay 0.5
-                                             -o ${_dir}/anneal.freemo)
+                                             --log ${_dir}/anneal.csv -o ${_dir}/anneal.freemo)
 set_tests_properties(cli.train.anneal_decay PROPERTIES FIXTURES_SETUP cli_anneal
                      PASS_REGULAR_EXPRESSION "wrote [^\n]*anneal\\.freemo \\(step 2\\)")
 add_test(NAME cli.train.anneal_decay_recorded COMMAND ${FREEMO_CLI} inspect ${_dir}/anneal.freemo)
 set_tests_properties(cli.train.anneal_decay_recorded PROPERTIES FIXTURES_REQUIRED cli_anneal
                      PASS_REGULAR_EXPRESSION "train\\.anneal_decay = 0\\.5\n")
+# The log's last two columns are the KL and velocity weights: w - (w - 1e-5) 0.5^step, step 1: 0.500005 and
+# 2.500005; step 2: 0.7500025 and 3.7500025 (the paper-era schedule would give 6e-5 and 0.00026 at step 1).
+add_test(NAME cli.train.anneal_decay_weights COMMAND ${CMAKE_COMMAND} -E cat ${_dir}/anneal.csv)
+set_tests_properties(cli.train.anneal_decay_weights PROPERTIES FIXTURES_REQUIRED cli_anneal
+                     PASS_REGULAR_EXPRESSION "kl_weight,velocity_weight\ntrain,1,[^\n]*,0\\.50000[45][0-9]*,2\\.50000[45][0-9]*\ntrain,2,[^\n]*,0\\.750002[45][0-9]*,3\\.750002[45][0-9]*\n")
 add_test(NAME cli.train.anneal_decay_resume_other COMMAND ${FREEMO_CLI} train --resume --steps 3 --anneal-decay 0.9
                                                           --no-progress -o ${_dir}/anneal.freemo)
 set_tests_properties(cli.train.anneal_decay_resume_other PROPERTIES FIXTURES_REQUIRED cli_anneal
