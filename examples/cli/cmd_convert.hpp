@@ -6,6 +6,7 @@
 #include <cmath>
 #include <iostream>
 #include <memory>
+#include <optional>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -76,15 +77,9 @@ inline int run_convert(const ConvertSettings& o) {
 inline CLI::Validator positive_rate() {
   return CLI::Validator(
       [](std::string& v) -> std::string {
-        double d = 0;
-        try {
-          std::size_t used = 0;
-          d = std::stod(v, &used);
-          if (used != v.size()) return "'" + v + "' is not a number";
-        } catch (const std::exception&) {
-          return "'" + v + "' is not a number";
-        }
-        return d > 0 && std::isfinite(d) ? std::string() : "the frame rate must be positive, not " + v;
+        const std::optional<double> d = parse_number(v);
+        if (!d) return "'" + v + "' is not a number";
+        return *d > 0 && std::isfinite(*d) ? std::string() : "the frame rate must be positive, not " + v;
       },
       "FPS");
 }

@@ -278,7 +278,8 @@ inline int run(const Settings& s) {
   };
   std::vector<Extra> ablations;
   if (!s.no_rhythm.empty())
-    ablations.push_back({"FreeMo without L_r (ablation)", s.no_rhythm, "the model of --ablation-no-rhythm", "no_rhythm"});
+    ablations.push_back(
+        {"FreeMo without L_r (ablation)", s.no_rhythm, "the model of --ablation-no-rhythm", "no_rhythm"});
   if (!s.no_reg.empty())
     ablations.push_back({"FreeMo without L_reg (ablation)", s.no_reg, "the model of --ablation-no-reg", "no_reg"});
   std::vector<io::Checkpoint> ablation_ckpts;
@@ -546,7 +547,7 @@ inline Command add_eval(CLI::App& app) {
   cmd->add_option("--save-fgd-encoder", s->save_fgd_encoder,
                   "Save the FGD autoencoder this run trains (freemo metrics --fgd-encoder takes it)");
   cmd->add_flag("--quality-views", s->quality_views,
-                "Also score the windows' mean poses alone and their motion alone (what tells the row from real motion)");
+                "Also score the windows' mean poses alone and their motion alone (what gives a row away)");
   cmd->add_option("--save-samples", s->save_samples,
                   "Write every row's sequences and the real training windows to this folder as .npy files");
   cmd->add_flag("--smooth-seams", s->smooth_seams,

@@ -47,17 +47,6 @@ struct Settings {
   bool smooth_seams = false;  ///< the official visualisation's seam smoothing (model/seam_smoothing.hpp)
 };
 
-/// The whole of `text` as a number, or nullopt.
-inline std::optional<double> parse_number(const std::string& text) {
-  try {
-    std::size_t used = 0;
-    const double v = std::stod(text, &used);
-    if (used == text.size()) return v;
-  } catch (const std::exception&) {
-  }
-  return std::nullopt;
-}
-
 /// The switch codes of `n` chunks as the options say; `what` describes them for the summary line.
 inline std::vector<int> switch_codes(const Settings& s, const audio::Audio& sound, std::size_t n, std::string& what) {
   std::string spec = s.switch_spec;

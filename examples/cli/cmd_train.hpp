@@ -35,7 +35,7 @@ struct Settings {
   std::size_t batch = 64, threads = 0, shards = 0, stride = 1;
   double lr = 1e-4;
   double label_scale = 0;  ///< > 0: auto_label's length and speed thresholds times this, for every clip
-  double anneal_decay = -1;  ///< in [0, 1): the decay of the annealed loss weights (paper: 0.99995); < 0: the losses' own schedule
+  double anneal_decay = -1;  ///< in [0, 1): the annealed loss weights' decay (paper 0.99995); < 0: the losses' own
   bool resume = false, no_progress = false, slim = false;
   bool no_rhythm_loss = false, no_reg_loss = false;  ///< ablations (paper Table 5): L_r / L_reg weight 0
   bool no_vae = false;  ///< the deterministic regression baseline (paper Table 1): the model without its VAE
@@ -98,20 +98,20 @@ inline void adopt_run_options(Settings& s, const std::map<std::string, std::stri
   flag("train.no_rhythm_loss", "--no-rhythm-loss", s.no_rhythm_loss);
   flag("train.no_reg_loss", "--no-reg-loss", s.no_reg_loss);
   flag("train.no_vae", "--no-vae", s.no_vae);
-  if (auto it = meta.find("train.label_scale"); it != meta.end()) {
+  // Numbers recorded only when used: a stored one is kept; one given on the command line must agree with it.
+  auto number = [&](const char* key, const char* option, double& field) {
+    auto it = meta.find(key);
+    if (it == meta.end()) return;
     const double stored = std::stod(it->second);
-    if (s.cmd->count("--label-scale") && s.label_scale != stored)
-      throw value_error("--resume: --label-scale differs from the run in '" + path + "' (" + it->second + ")");
-    s.label_scale = stored;
-  }
-  if (auto it = meta.find("train.anneal_decay"); it != meta.end()) {
-    const double stored = std::stod(it->second);
-    if (s.cmd->count("--anneal-decay") && s.anneal_decay != stored)
-      throw value_error("--resume: --anneal-decay differs from the run in '" + path + "' (" + it->second + ")");
-    s.anneal_decay = stored;
-  } else if (s.cmd->count("--anneal-decay")) {
+    if (s.cmd->count(option) && field != stored)
+      throw value_error("--resume: " + std::string(option) + " differs from the run in '" + path + "' (" +
+                        it->second + ")");
+    field = stored;
+  };
+  number("train.label_scale", "--label-scale", s.label_scale);
+  number("train.anneal_decay", "--anneal-decay", s.anneal_decay);
+  if (!meta.count("train.anneal_decay") && s.cmd->count("--anneal-decay"))
     throw value_error("--resume: --anneal-decay differs from the run in '" + path + "' (the losses' own schedule)");
-  }
   auto p = meta.find("freemo.preset");
   if (p != meta.end()) {
     if (s.cmd->count("--preset") && p->second != s.preset)
@@ -150,10 +150,8 @@ int run(Settings s) {
   if (s.no_reg_loss) topt.loss.recon_input.weight = 0;
   // The annealed weights (the paper-era KL and velocity weights, HEAD's KL) grow as w - (w - start) decay^step; the
   // paper-era 0.99995 reaches 63 % of w after 20000 steps, 10 % after 2100: a short run can ask for a faster decay.
-  if (s.cmd->count("--anneal-decay")) {
-    if (!(s.anneal_decay >= 0 && s.anneal_decay < 1))
-      throw value_error("train: --anneal-decay must be in [0, 1), got " + num(s.anneal_decay));
-  }
+  if (s.cmd->count("--anneal-decay") && !(s.anneal_decay >= 0 && s.anneal_decay < 1))
+    throw value_error("train: --anneal-decay must be in [0, 1), got " + num(s.anneal_decay));
   if (s.anneal_decay >= 0)
     for (model::LossWeight* w : {&topt.loss.keypoint, &topt.loss.kl, &topt.loss.zero_latent, &topt.loss.audio,
                                  &topt.loss.recon_input, &topt.loss.velocity})

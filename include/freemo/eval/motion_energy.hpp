@@ -30,7 +30,8 @@ MotionEnergy motion_energy(const Tensor<T>& motion) {
   const std::size_t n = s.shape()[0], frames = s.shape()[1], d = s.shape()[2];
   if (n == 0) throw shape_error(std::string(who) + ": no motion (0 samples)");
   if (frames < 3)
-    throw shape_error(std::string(who) + ": needs at least 3 frames for an acceleration, got " + std::to_string(frames));
+    throw shape_error(std::string(who) + ": needs at least 3 frames for an acceleration, got " +
+                      std::to_string(frames));
   double v = 0, a = 0;
   for (std::size_t i = 0; i < n; ++i) {
     const T* x = s.data() + i * frames * d;
