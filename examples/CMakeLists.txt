@@ -35,6 +35,8 @@ if(EXISTS "${FREEMO_BUNDLED_MODEL_FILE}")
   install(FILES "${FREEMO_BUNDLED_MODEL_FILE}" DESTINATION ${CMAKE_INSTALL_DATADIR}/freemo)
 endif()
 target_link_libraries(freemo_cli PRIVATE freemo::freemo CLI11::CLI11 freemo_project_flags)
+# Installed as <prefix>/bin/freemo, which finds the model installed above in <prefix>/share/freemo (bundled_model()).
+install(TARGETS freemo_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 
 # A first network trained end to end (docs/getting-started.md).
 add_executable(fit_rhythm fit_rhythm.cpp)

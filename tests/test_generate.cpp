@@ -194,10 +194,19 @@ TEST_CASE("seam smoothing: a straight line is unchanged, batches smooth each sam
   CHECK(step(0, 22, 0) == 0.f);
   Tensor<float> bad = Tensor<float>::from_shape({30});
   CHECK_THROWS_AS(smooth_seams(bad), shape_error);
-  Tensor<float> nan = Tensor<float>::from_shape({30, 2});
-  nan.fill(0.f);
-  nan(5, 1) = std::numeric_limits<float>::quiet_NaN();
-  CHECK_THROWS_AS(smooth_seams(nan), value_error);
+  Tensor<float> inf = Tensor<float>::from_shape({30, 2});
+  inf.fill(0.f);
+  inf(5, 1) = std::numeric_limits<float>::infinity();
+  CHECK_THROWS_AS(smooth_seams(inf), value_error);
+  // NaN marks a missing point (a model's absent points): it stays missing, the other dimensions are smoothed.
+  Tensor<float> absent = Tensor<float>::from_shape({30, 2});
+  for (std::size_t t = 0; t < 30; ++t) {
+    absent(t, 0) = t < 25 ? 0.f : 7.f;
+    absent(t, 1) = std::numeric_limits<float>::quiet_NaN();
+  }
+  smooth_seams(absent);
+  CHECK(absent(22, 0) == doctest::Approx(7.0 / 7).epsilon(1e-6));  // frames 19..25: one of them 7
+  for (std::size_t t = 0; t < 30; ++t) CHECK(std::isnan(absent(t, 1)));
   Tensor<float> ok = Tensor<float>::from_shape({30, 2});
   CHECK_THROWS_AS(smooth_seams(ok, SeamSmoothingOptions{25, 0, 10}), value_error);
   CHECK_THROWS_AS(smooth_seams(ok, SeamSmoothingOptions{25, 13, 13}), value_error);

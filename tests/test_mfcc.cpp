@@ -1,9 +1,9 @@
 // MFCC parity and options:
 //  - the project's fixtures (tests/fixtures/audio) against goldens made by tests/reference/make_mfcc_goldens.py:
 //    psf_paper / psf_dev against the numpy reimplementation of python_speech_features 0.6.1 (tolerance 1e-4
-//    absolute on every coefficient), kaldi against torchaudio.compliance.kaldi.mfcc (1e-3 absolute);
-//  - the real recordings of FREEMO_DATA against goldens the real python_speech_features 0.6.1 computed
-//    (1e-4 absolute; skipped with a message when the data folder is absent);
+//    absolute on every coefficient), kaldi against torchaudio.compliance.kaldi.mfcc on float64 samples (1e-3 absolute);
+//  - the real recordings of FREEMO_DATA (docs/data.md) against goldens the real python_speech_features 0.6.1
+//    computed (1e-4 absolute; skipped with a message when the data folder is absent);
 //  - hand-computable facts: frame counts, the DCT of a constant, silent frames, option validation, short input.
 #include <doctest/doctest.h>
 

@@ -126,8 +126,8 @@ TEST_CASE("model: composition is flat, non-polymorphic, with one named contiguou
   static_assert(MotionEncoder<Net::Enc> && PosteriorEncoder<Net::Post> && LatentDecoder<Net::LatDec> &&
                 MotionDecoder<Net::Dec> && RhythmGenerator<Net::Gr>);
   static_assert(Prior<StandardNormalPrior<512, float>>);
-  // The official paper module has 21,790,424 parameters (reference notes sec. 3 (A)); by hand: f_enc 5,695,488,
-  // h_enc 2,628,608, h_dec 5,977,600, f_dec 6,410,348, G_r 1,078,380.
+  // The official paper module (Oct-2021 release 5641b54, nets/Core.py) has 21,790,424 parameters; by hand: f_enc
+  // 5,695,488, h_enc 2,628,608, h_dec 5,977,600, f_dec 6,410,348, G_r 1,078,380.
   static_assert(Net::parameter_count == 21790424);
   Parameters<SmallFreeMo<float>> small(SmallFreeMo<float>{}, 1);
   std::set<std::string> names;

@@ -59,6 +59,27 @@ Motion<T> sample_motion(const Skeleton& s, std::size_t frames, double fps) {
   return m;
 }
 
+/// `back` (read from a format that keeps only whether a point is present) against `m`: the missing points are
+/// missing, with position 0; the present ones keep their positions within `tol`.
+template <class T>
+void check_same_present(const Motion<T>& back, const Motion<T>& m, double tol) {
+  REQUIRE(back.positions.shape() == m.positions.shape());
+  std::size_t missing = 0;
+  for (std::size_t k = 0; k < m.positions.size(); ++k) {
+    const std::size_t point = k / m.dims();
+    if (m.confidence.data()[point] == T(0)) {
+      ++missing;
+      CHECK(back.confidence.data()[point] == T(0));
+      CHECK(back.positions.data()[k] == T(0));
+    } else {
+      CHECK(back.confidence.data()[point] == T(1));
+      CHECK(std::abs(static_cast<double>(back.positions.data()[k]) - static_cast<double>(m.positions.data()[k])) <=
+            tol);
+    }
+  }
+  CHECK(missing > 0);  // sample_motion has missing points
+}
+
 template <class T>
 void check_same_positions(const Motion<T>& a, const Motion<T>& b, double tol) {
   REQUIRE(a.positions.shape() == b.positions.shape());
@@ -180,7 +201,8 @@ TEST_CASE("every export format reads back through its importer") {
     CHECK(raw.shape() == std::vector<std::size_t>{6, 54, 2});
     const auto back = load_motions<double>(dir.path / "a.npy");
     REQUIRE(back.size() == 1);
-    check_same_positions(back[0], m, 1e-4);  // float32 storage: relative 6e-8 of values up to 100
+    check_same_present(back[0], m, 1e-4);  // float32 storage: relative 6e-8 of values up to 100
+    CHECK(std::isnan(raw(0, 0, 0)));        // sample_motion: point 0 of frame 0 is missing, written as NaN
     save_motions(dir.path / "w.npy", MotionSet<double>{m, m});
     CHECK(io::load_npy<double>(dir.path / "w.npy").shape() == std::vector<std::size_t>{2, 6, 54, 2});
     CHECK(load_motions<double>(dir.path / "w.npy").size() == 2);
@@ -190,7 +212,7 @@ TEST_CASE("every export format reads back through its importer") {
     save_motions(dir.path / "a.json", MotionSet<float>{m, m});
     const auto back = load_motions<float>(dir.path / "a.json");
     REQUIRE(back.size() == 2);
-    check_same_positions(back[1], m, 0.0);  // doubles printed shortest-exact
+    check_same_present(back[1], m, 0.0);  // doubles printed shortest-exact; missing points as null
     const std::string text = io::read_file(dir.path / "a.json");
     CHECK(text.substr(0, 3) == "[[[");
     // [frames][values] is one sample; null marks a missing point

@@ -1,5 +1,5 @@
-// Motion import on the real recordings in FREEMO_DATA (../shared/data by default; skipped with a message when
-// absent): ZEGGS BVH forward kinematics keeps every bone length constant, the hips are at 80-95 cm, the take maps
+// Motion import on the real recordings in FREEMO_DATA (docs/data.md; ../shared/data by default; skipped with a
+// message when absent): ZEGGS BVH forward kinematics keeps every bone length constant, the hips are at 80-95 cm, the take maps
 // onto the 54-point layout; the official TED initial poses load as 64 windows x 25 frames x 54 points.
 #include <doctest/doctest.h>
 

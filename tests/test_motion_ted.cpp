@@ -1,6 +1,6 @@
 // Normalisation and switch pseudo-labels on real data: the official TED initial-pose windows
 // (<FREEMO_DATA>/ted/poses/{bill,dan,daniel,keller}_initial.npy, float64 (64, 25, 108), already localised; see
-// ../shared/data/README.md). Skipped with a message when the data are absent. Never copied into the repository.
+// docs/data.md). Skipped with a message when the data are absent. Never copied into the repository.
 //   - z-score statistics (global and per dimension) fitted on all 6400 frames, against a plain long-double
 //     computation; normalise -> denormalise round trip within 1e-9 (double), also through a checkpoint and .npy;
 //   - auto_label on every ordered pair of a speaker's windows (one as M_{i-1}, the other as M_i: 4 x 4096 windows of

@@ -2,7 +2,7 @@
 // give onsets within one frame (10 ms); sines and a harmonic tone of known f0 give pitch within 1 %; silence is
 // unvoiced with the floor energy; white noise is mostly unvoiced; the peak picker follows librosa's rule on
 // hand-made envelopes. Then real speech: LibriVox clips from Debian's pocketsphinx-testdata, the project's audio
-// fixtures when present, and the TED clips with their word alignments when the shared data is present.
+// fixtures when present, and the TED clips with their word alignments when the real data (docs/data.md) is present.
 #include <doctest/doctest.h>
 
 #include "test_support.hpp"

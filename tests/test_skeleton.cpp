@@ -19,8 +19,8 @@ TEST_CASE("freemo54 has the official order: 12 upper-body points, then the left 
   s.validate();
   REQUIRE(s.size() == 54);
   CHECK(s.dims == 2);
-  // ../reference/freemo-official-code.md §1: 0 Nose, 1 Neck, 2 RSho, 3 RElb, 4 RWr, 5 LSho, 6 LElb, 7 LWr,
-  // 8 REye, 9 LEye, 10 REar, 11 LEar, 12-32 left hand, 33-53 right hand.
+  // Official b721f97 src/data_utils/dataloader_torch.py L77-115: 0 Nose, 1 Neck, 2 RSho, 3 RElb, 4 RWr, 5 LSho,
+  // 6 LElb, 7 LWr, 8 REye, 9 LEye, 10 REar, 11 LEar, 12-32 left hand, 33-53 right hand.
   const std::vector<std::string> body{"Nose",   "Neck",   "RShoulder", "RElbow", "RWrist", "LShoulder",
                                       "LElbow", "LWrist", "REye",      "LEye",   "REar",   "LEar"};
   CHECK(std::vector<std::string>(s.joints.begin(), s.joints.begin() + 12) == body);

@@ -13,7 +13,7 @@ namespace freemo::test {
 /// The repository root (fixtures live under tests/fixtures, goldens under tests/golden).
 inline std::filesystem::path source_dir() { return FREEMO_SOURCE_DIR; }
 
-/// The folder of real recordings (../shared/data/README.md): FREEMO_DATA when it is set, else ../shared/data beside the
+/// The folder of real recordings (docs/data.md): FREEMO_DATA when it is set, else ../shared/data beside the
 /// repository. It may not exist: tests that use it check for their files and, when absent, say so and skip.
 inline std::filesystem::path data_dir() {
   if (const char* env = std::getenv("FREEMO_DATA"); env && *env) return env;

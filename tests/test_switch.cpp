@@ -1,6 +1,6 @@
 // Switch detectors (freemo/model/switch.hpp): the official keyword rule on a hand-written TextGrid whose codes are
 // worked out by hand below (round half to even, case-sensitive matching, the end-of-clip rule, tier choice) and on
-// the three real TED clips against the official test vectors (freemo-official-code.md sec. 5); manual, constant
+// the three real TED clips against the official codes (b721f97 src/nets/utils.py `parse_audio`); manual, constant
 // and Bernoulli codes; the onset-density rule on synthetic bursts at known times; agreement of the audio-only rule
 // with the keyword rule on the TED clips (the numbers of docs/switch.md), against trivial baselines; threads.
 #include <doctest/doctest.h>
@@ -37,7 +37,7 @@ const fs::path audio_fixtures = repo_root / "tests" / "fixtures" / "audio";
 
 struct TedClip {
   const char* name;
-  const char* code;  // freemo-official-code.md sec. 5 (official sample_audio test vectors)
+  const char* code;  // the official codes of these sample_audio clips (parse_audio at b721f97)
 };
 const TedClip ted_clips[] = {{"clip000028_tCAkv4ggPgI", "010111100110110000"},
                              {"clip000040_TWeBl1yQ1oI", "010110100011110111011100100010"},

@@ -1,7 +1,8 @@
 // The Praat TextGrid reader: hand-written long/short/UTF-8/UTF-16 fixtures with known contents, every malformed
 // fixture rejected with the right line and reason, and (when the real data is present) the three TED TextGrids,
 // checked against their WAV durations and against the official keyword switch codes
-// (freemo-official-code.md §5, src/nets/utils.py `parse_audio`), with that rule written out in this test.
+// (TheTempAccount/Co-Speech-Motion-Generation b721f97, src/nets/utils.py `parse_audio`), with that rule written out
+// in this test.
 #include <doctest/doctest.h>
 
 #include "test_support.hpp"
@@ -147,7 +148,7 @@ TEST_CASE("TextGrid: malformed files name the file, the line and the reason") {
 
 namespace {
 
-/// FreeMo's inference switch code (src/nets/utils.py `parse_audio`, freemo-official-code.md §5), written out here
+/// FreeMo's inference switch code (official b721f97 src/nets/utils.py `parse_audio`), written out here
 /// from the description: one code per second, n = ceil(xmax); a word of tier 1 in the list sets
 /// code[round(start)], or code[n-1] when round(start) or round(end) >= n; np.round rounds half to even.
 std::string switch_code(const TextGrid& g) {
@@ -186,7 +187,7 @@ TEST_CASE("TextGrid: the three TED clips (real data) reproduce the official swit
   }
   struct Clip {
     const char* name;
-    const char* code;  // freemo-official-code.md §5 test vectors
+    const char* code;  // the official codes of these sample_audio clips (parse_audio at b721f97)
   };
   const Clip clips[] = {{"clip000028_tCAkv4ggPgI", "010111100110110000"},
                         {"clip000040_TWeBl1yQ1oI", "010110100011110111011100100010"},

@@ -90,10 +90,11 @@ inline Command add_convert(CLI::App& app) {
   cmd->add_option("input", o->input, "Input file or folder of OpenPose *_keypoints.json frames")->required();
   cmd->add_option("-o,--output", o->output, "Output file (.npy .json .csv .bvh) or folder (OpenPose frames)")
       ->required();
-  cmd->add_option("--fps", o->fps, "Resample to this frame rate (linear interpolation)")->check(positive_rate());
-  cmd->add_option("--input-fps", o->input_fps, "Frame rate of an input that has none (.npy, .json, OpenPose)")
+  cmd->add_option("--fps", o->fps, "Resample to this frame rate (linear interpolation; default: keep the input's)")
       ->check(positive_rate())
-      ->capture_default_str();
+      ->default_str("");
+  cmd->add_option("--input-fps", o->input_fps, "Frame rate of an input that has none (.npy, .json, OpenPose)")
+      ->check(positive_rate());
   cmd->add_option("--skeleton", o->skeleton,
                   "Layout: of .npy/.json/OpenPose input (freemo54 or body25_hands; default freemo54); "
                   "for a BVH input, freemo54 maps its joints onto FreeMo's 54 points");
@@ -102,8 +103,9 @@ inline Command add_convert(CLI::App& app) {
   cmd->add_flag("--approximate-nose", o->approximate_nose,
                 "With --skeleton freemo54 on a BVH: place the nose between Head and HeadEnd instead of missing");
   cmd->add_flag("--no-end-sites", o->no_end_sites, "BVH input: leave out the End Site points");
-  cmd->add_option("--sample", o->sample, "Keep only motion number N (0-based) of a multi-motion input")
-      ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--sample", o->sample, "Keep only motion number N (0-based) of a multi-motion input (default: all)")
+      ->check(whole_number())
+      ->default_str("");
   return {cmd, [o] { return run_convert(*o); }};
 }
 

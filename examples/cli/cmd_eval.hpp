@@ -31,6 +31,7 @@
 // standard error (--no-progress to hide it).
 #pragma once
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <iomanip>
@@ -85,7 +86,8 @@ struct Settings {
 struct ClipInput {
   std::string name;
   std::filesystem::path audio;
-  Tensor<double> gt;            ///< (frames, 108), localised
+  Tensor<double> gt;            ///< (frames, 108), localised; a missing point at (0, 0) (motion/dataset.hpp)
+  std::vector<std::size_t> missing;  ///< the points missing in every frame of the ground truth
   std::vector<int> codes;       ///< one per 1 s chunk
   std::string switch_what;      ///< keyword (file) or prosody
   std::vector<double> beats;    ///< audio onsets in seconds
@@ -119,6 +121,10 @@ std::vector<Tensor<double>> generate_clips(const io::Checkpoint& ckpt, const std
     Tensor<float> m =
         model::generate(params.net(), params.weights(), card.stats, features, rows, codes, initial, gopt);
     if (s.smooth_seams) model::smooth_seams(m, {.chunk = T});
+    // The points the model never saw come out NaN; the ground truth lacks them too (checked by the caller) and
+    // holds them at (0, 0), so they are compared as that constant and add nothing to any metric.
+    for (auto& v : m)
+      if (std::isnan(v)) v = 0.0f;
     out.push_back(xt::cast<double>(m));
   }
   return out;
@@ -314,6 +320,11 @@ inline int run(const Settings& s) {
     in.name = manifest.where(e);
     in.audio = e.audio;
     in.gt = gt;
+    for (std::size_t p = 0; p < gt.shape()[1] / 2; ++p) {
+      bool seen = false;
+      for (std::size_t f = 0; f < gt.shape()[0] && !seen; ++f) seen = c.confidence(f, 2 * p) > 0;
+      if (!seen) in.missing.push_back(p);
+    }
     audio::ReadOptions ro;
     ro.sample_rate = dopt.features.sample_rate;
     const audio::Audio sound = audio::read_audio(e.audio, ro);
@@ -349,6 +360,12 @@ inline int run(const Settings& s) {
   std::vector<Row> rows;
   auto gen = [&](const io::Checkpoint& c, const std::string& path, bool zero) {
     const model::ModelCard<float> k = model::model_card<float>(c, path);
+    for (const ClipInput& clip : clips)
+      for (std::size_t p : k.absent_points)
+        if (std::find(clip.missing.begin(), clip.missing.end(), p) == clip.missing.end())
+          throw value_error("eval: the model '" + path + "' never saw the point " + motion::freemo54().joints[p] +
+                            " in training, but the ground truth of " + clip.name + " holds it; evaluate the model "
+                            "on data that lacks the same points");
     auto m = with_preset(k.preset, [&]<class Net>() { return generate_clips<Net>(c, path, clips, zero, s); });
     done += clips.size() - 1;
     tick("generated with " + fs::path(path).filename().string());
@@ -530,20 +547,23 @@ inline Command add_eval(CLI::App& app) {
                                              "and the baselines (LVD, diversity, BeatAlign, FGD, quality)");
   cmd->add_option("--model", s->model, "A model file from `freemo train`")->required();
   cmd->add_option("--manifest", s->manifest, "Manifest with the split to evaluate and training clips")->required();
-  cmd->add_option("--split", s->split, "The split to evaluate: test (default), val or train");
-  cmd->add_option("--samples", s->samples, "Sequences generated per clip (official 64)");
-  cmd->add_option("--seed", s->seed, "Seed of the latent draws");
-  cmd->add_option("--metric-seed", s->metric_seed, "Seed of the FGD and quality protocols and the random window "
-                                                   "(default 1: keep it for comparable numbers)");
+  cmd->add_option("--split", s->split, "The split to evaluate: test, val or train");
+  cmd->add_option("--samples", s->samples, "Sequences generated per clip (official 64)")->check(whole_number(1));
+  cmd->add_option("--seed", s->seed, "Seed of the generation: the latent draws (as freemo generate --seed)")
+      ->check(whole_number());
+  cmd->add_option("--metric-seed", s->metric_seed, "Seed of the FGD and quality protocols and the random window, "
+                                                   "as freemo metrics --metric-seed (keep 1 for comparable numbers)")
+      ->check(whole_number());
   cmd->add_option("--ablation-no-rhythm", s->no_rhythm, "A model trained with --no-rhythm-loss: adds its row");
   cmd->add_option("--ablation-no-reg", s->no_reg, "A model trained with --no-reg-loss: adds its row");
   cmd->add_option("--regression", s->regression,
                   "A model trained with --no-vae: adds the deterministic regression baseline's row");
   cmd->add_option("--switch-rate", s->switch_rate,
-                  "Clips without a TextGrid: the prosody switch marks this fraction of the chunks (default: its "
-                  "median rule, about half)");
+                  "Clips without a TextGrid: the prosody switch marks this fraction of the chunks (0: its median "
+                  "rule, about half)");
   cmd->add_option("--quality-repeats", s->quality_repeats,
-                  "Classifier runs averaged in the quality score (freemo-quality-v2: 16; fewer are faster, noisier)");
+                  "Classifier runs averaged in the quality score (freemo-quality-v2: 16; fewer are faster, noisier)")
+      ->check(whole_number(1));
   cmd->add_option("--save-fgd-encoder", s->save_fgd_encoder,
                   "Save the FGD autoencoder this run trains (freemo metrics --fgd-encoder takes it)");
   cmd->add_flag("--quality-views", s->quality_views,

@@ -10,10 +10,12 @@
 //               (1, 25, 108), (N, 25, 108) or any (F >= 25, 108) of which the first 25 frames are taken; default: the
 //               training data's mean pose, held still for 25 frames
 //   output      .npy: float32 (samples, frames, 108) in localised units; .json: the official JSON layout (a list of
-//               samples of frames of 108 values); written atomically
+//               samples of frames of 108 values); written atomically. Points the model never saw in training (its
+//               card's absent points, e.g. the eyes and ears of a capture skeleton) are NaN in .npy, null in .json
 //   --model     a `freemo train` file; default: the bundled model (model_presets.hpp: bundled_model)
 #pragma once
 
+#include <cmath>
 #include <filesystem>
 #include <iostream>
 #include <memory>
@@ -142,6 +144,11 @@ int run(const Settings& s, const io::Checkpoint& ckpt, const std::string& model_
       motion::Motion<float> m = motion::Motion<float>::zeros(motion::freemo54(), F, card.fps);
       std::copy(motion.data() + b * F * Net::pose_dim, motion.data() + (b + 1) * F * Net::pose_dim,
                 m.positions.data());
+      for (std::size_t k = 0; k < m.positions.size(); ++k)  // NaN: a point the model never saw, written as null
+        if (std::isnan(m.positions.data()[k])) {
+          m.positions.data()[k] = 0;
+          m.conf(k / (2 * m.points()), (k / 2) % m.points()) = 0;
+        }
       set.push_back(std::move(m));
     }
     motion::save_official_json(out, set);
@@ -164,9 +171,11 @@ inline Command add_generate(CLI::App& app) {
                   "Switch codes: keyword (default with --textgrid), prosody (default without), prosody:R (the top R "
                   "of the chunks by onset count), manual:0101..., bernoulli:P");
   cmd->add_option("--initial", s->initial, "Initial pose .npy in localised units (default: the training mean pose)");
-  cmd->add_option("--samples", s->samples, "Sequences to generate (official 64)");
-  cmd->add_option("--seed", s->seed, "Seed of the latent draws (and of bernoulli:P)");
-  cmd->add_option("--model", s->model, "A model file from `freemo train` (default: the bundled model)");
+  cmd->add_option("--samples", s->samples, "Sequences to generate (official 64)")->check(whole_number(1));
+  cmd->add_option("--seed", s->seed, "Seed of the generation: the latent draws (and bernoulli:P's codes)")
+      ->check(whole_number());
+  cmd->add_option("--model", s->model,
+                  "A model file from `freemo train` (default: $FREEMO_MODEL when set, else the bundled model)");
   cmd->add_flag("--smooth-seams", s->smooth_seams,
                 "Smooth the 7 frames around each chunk seam as the official visualisation does (draw_utils smooth)");
   cmd->add_option("-o,--output", s->output, "OUT.npy (float32 samples x frames x 108) or OUT.json")->required();

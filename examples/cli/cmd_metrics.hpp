@@ -14,11 +14,16 @@
 //                   --train-fgd-encoder OUT.freemo saves it and needs no --pred)
 //   --classifier C.freemo | --real R.npy     quality (R: the fixed split-train-score protocol; --save-classifier)
 // Metrics run on the 49 arm-and-hand points (--points arms_hands, the official LVD's) or on all 54 (--points all);
-// FGD and quality always see all 108 dims in 25-frame windows (their protocols). Metrics that do not apply are listed
-// under "skipped" with the reason. Bad input is an exception: one line "freemo: <reason>", exit status 1.
+// FGD and quality always see all 108 dims in 25-frame windows (their protocols). A point that is NaN in every frame
+// of --pred or --gt (missing throughout: `freemo generate` writes so the points its model never saw) is left out of
+// every metric (set to 0 on both sides) and listed under "missing_points"; any other NaN is refused. Metrics that do
+// not apply are listed under "skipped" with the reason. Bad input is an exception: one line "freemo: <reason>", exit
+// status 1.
 #pragma once
 
+#include <algorithm>
 #include <cmath>
+#include <initializer_list>
 #include <iostream>
 #include <memory>
 #include <nlohmann/json.hpp>
@@ -40,18 +45,43 @@
 #include "freemo/eval/pck.hpp"
 #include "freemo/eval/quality.hpp"
 #include "freemo/io/npy.hpp"
+#include "freemo/motion/skeleton.hpp"
 
 namespace freemo::cli {
 
 namespace metrics_detail {
 
+/// A motion file as the metrics take it. Points that are NaN in every frame (missing throughout: what `freemo
+/// generate` writes for the points its model never saw) are allowed; any other non-finite value is refused.
 inline Tensor<double> load_motion(const std::string& path, const char* what) {
   Tensor<double> x = io::load_npy<double>(path);
+  // `freemo convert` writes (frames, 54, 2) and (motions, frames, 54, 2): the same values, points unflattened.
+  const auto& sh = x.shape();
+  if (x.dimension() == 3 && sh[1] == 54 && sh[2] == 2) x.reshape({sh[0], std::size_t{108}});
+  else if (x.dimension() == 4 && sh[2] == 54 && sh[3] == 2) x.reshape({sh[0], sh[1], std::size_t{108}});
   if (x.dimension() < 2 || x.dimension() > 3 || x.shape().back() != 108)
     throw shape_error("metrics: " + std::string(what) + " '" + path + "' has shape " + shape_string(x.shape()) +
                       ", expected (samples, frames, 108) or (frames, 108): FreeMo's 54 points, x and y interleaved");
-  eval::require_finite("metrics", std::string(what) + " '" + path + "'", x);
+  Tensor<double> y = x;
+  eval::clear_points(y, eval::missing_points(y));
+  eval::require_finite("metrics", std::string(what) + " '" + path + "'", y);
   return x;
+}
+
+/// The points missing throughout any of `inputs` (eval::missing_points), cleared to 0 in all of them, so that such a
+/// point adds nothing to any metric; returns their names.
+inline std::vector<std::string> clear_missing(std::initializer_list<Tensor<double>*> inputs) {
+  std::vector<std::size_t> missing;
+  for (const Tensor<double>* x : inputs)
+    if (x)
+      for (std::size_t p : eval::missing_points(*x))
+        if (std::find(missing.begin(), missing.end(), p) == missing.end()) missing.push_back(p);
+  std::sort(missing.begin(), missing.end());
+  for (Tensor<double>* x : inputs)
+    if (x) eval::clear_points(*x, missing);
+  std::vector<std::string> names;
+  for (std::size_t p : missing) names.push_back(motion::freemo54().joints[p]);
+  return names;
 }
 
 inline double spread(const Tensor<double>& x) {
@@ -100,14 +130,15 @@ inline Command add_metrics(CLI::App& app) {
   cmd->add_option("--pred", s->pred, "Generated motion .npy: (samples, frames, 108) or (frames, 108)");
   cmd->add_option("--gt", s->gt, "Ground-truth motion .npy: (frames, 108), the same units as --pred");
   cmd->add_option("--audio", s->audio, "The speech (any audio file): adds beat_align");
-  cmd->add_option("--fps", s->fps, "Motion frames per second (default 25)");
-  cmd->add_option("--points", s->points, "arms_hands (the official LVD's 49 points, default) or all (54)");
-  cmd->add_option("--lvd-begin", s->lvd_begin, "First frame LVD keeps (default 25)");
-  cmd->add_option("--lvd-end-trim", s->lvd_end_trim, "Frames LVD drops at the end (default 10)");
+  cmd->add_option("--fps", s->fps, "Motion frames per second");
+  cmd->add_option("--points", s->points, "arms_hands (the official LVD's 49 points) or all (54)");
+  cmd->add_option("--lvd-begin", s->lvd_begin, "First frame LVD keeps")->check(whole_number());
+  cmd->add_option("--lvd-end-trim", s->lvd_end_trim, "Frames LVD drops at the end")->check(whole_number());
   cmd->add_flag("--signed-velocity", s->signed_velocity, "LVD on signed instead of absolute per-axis velocities");
-  cmd->add_option("--pck-alpha", s->pck_alpha, "PCK radius as a fraction of the GT box's larger side (default 0.2)");
-  cmd->add_option("--sigma", s->sigma, "BeatAlign sigma in seconds (default 0.1)");
-  cmd->add_option("--beat-order", s->beat_order, "A motion beat is a speed minimum over +-order frames (default 3)");
+  cmd->add_option("--pck-alpha", s->pck_alpha, "PCK radius as a fraction of the GT box's larger side");
+  cmd->add_option("--sigma", s->sigma, "BeatAlign sigma in seconds");
+  cmd->add_option("--beat-order", s->beat_order, "A motion beat is a speed minimum over +-order frames")
+      ->check(whole_number(1));
   cmd->add_option("--real", s->real,
                   "Real training motion .npy ((windows, frames, 108) or (frames, 108)), cut into 25-frame windows: "
                   "trains the FGD autoencoder and the quality classifier by their fixed protocols");
@@ -117,8 +148,14 @@ inline Command add_metrics(CLI::App& app) {
   cmd->add_option("--fgd-against", s->fgd_against, "The real side of FGD: gt (windows of --gt, default) or real");
   cmd->add_option("--classifier", s->classifier, "A trained quality classifier checkpoint (adds quality)");
   cmd->add_option("--save-classifier", s->save_classifier, "Save the classifier the quality protocol trains here");
-  cmd->add_option("--seed", s->seed, "Seed of the networks' protocols and the random-window baseline (default 1: "
-                                     "keep it for comparable numbers)");
+  cmd->add_option("--metric-seed", s->seed, "Seed of the FGD and quality protocols and the random-window baseline, "
+                                            "as freemo eval --metric-seed (keep 1 for comparable numbers)")
+      ->check(whole_number());
+  // --seed is the generation seed everywhere (generate, eval; train's weights and data order): metrics generates
+  // nothing. A hidden --seed says where the protocols' seed went instead of "not expected".
+  cmd->add_option_function<std::string>("--seed", [](const std::string&) {
+       throw CLI::ValidationError("--seed", "metrics generates nothing; the protocols' seed is --metric-seed");
+     })->group("");
   cmd->add_flag("--baselines", s->baselines, "Also evaluate the model-free baselines");
   cmd->add_flag("--no-unit-check", s->no_unit_check, "Do not refuse inputs whose spreads differ by more than 10x");
   return {cmd, [s] {
@@ -130,7 +167,10 @@ inline Command add_metrics(CLI::App& app) {
             if (s->fgd_against != "gt" && s->fgd_against != "real")
               throw value_error("metrics: unknown --fgd-against '" + s->fgd_against + "' (choose gt or real)");
             std::optional<Tensor<double>> real;
-            if (!s->real.empty()) real = load_motion(s->real, "real motion");
+            if (!s->real.empty()) {
+              real = load_motion(s->real, "real motion");
+              clear_missing({&*real});
+            }
             if (!s->train_fgd_encoder.empty() && !real)
               throw value_error("metrics: --train-fgd-encoder needs the real motion to train on: give --real R.npy");
 
@@ -159,11 +199,15 @@ inline Command add_metrics(CLI::App& app) {
             if (s->pred.empty() || s->gt.empty())
               throw value_error("metrics: give --pred P.npy and --gt G.npy (or only --real R.npy --train-fgd-encoder "
                                 "OUT.freemo to train the FGD autoencoder)");
-            const Tensor<double> gt = load_motion(s->gt, "ground truth");
+            Tensor<double> gt = load_motion(s->gt, "ground truth");
             if (gt.dimension() != 2)
               throw shape_error("metrics: the ground truth '" + s->gt + "' has shape " + shape_string(gt.shape()) +
                                 ", expected (frames, 108)");
-            const Tensor<double> pred = eval::as_samples("metrics", "prediction", load_motion(s->pred, "prediction"));
+            Tensor<double> pred_file = load_motion(s->pred, "prediction");
+            // A point missing throughout either side (NaN) is left out of every metric.
+            const std::vector<std::string> missing = clear_missing({&gt, &pred_file});
+            if (!missing.empty()) out["missing_points"] = missing;
+            const Tensor<double> pred = eval::as_samples("metrics", "prediction", pred_file);
             if (!s->no_unit_check) {
               check_units(pred, "prediction", gt, "ground truth");
               if (real) check_units(*real, "real motion", gt, "ground truth");

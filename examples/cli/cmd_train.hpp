@@ -32,13 +32,16 @@ namespace train_cli {
 struct Settings {
   std::string manifest, preset = "small", output, log, losses = "paper", speaker;
   std::uint64_t steps = 50000, seed = 1, validate_every = 500, checkpoint_every = 1000;
-  std::size_t batch = 64, threads = 0, shards = 0, stride = 1;
+  // shards: a fixed default (not one from the core count), so the default result is the same on every machine; 1 is
+  // what the former default, half the threads rounded up, gave on one or two cores (the bundled model's run).
+  std::size_t batch = 64, threads = 0, shards = 1, stride = 1;
   double lr = 1e-4;
   double label_scale = 0;  ///< > 0: auto_label's length and speed thresholds times this, for every clip
   double anneal_decay = -1;  ///< in [0, 1): the annealed loss weights' decay (paper 0.99995); < 0: the losses' own
   bool resume = false, no_progress = false, slim = false;
   bool no_rhythm_loss = false, no_reg_loss = false;  ///< ablations (paper Table 5): L_r / L_reg weight 0
   bool no_vae = false;  ///< the deterministic regression baseline (paper Table 1): the model without its VAE
+  bool mask_missing = false;  ///< missing points out of every loss term (LossOptions::mask_missing)
   CLI::App* cmd = nullptr;
 };
 
@@ -59,6 +62,7 @@ inline std::map<std::string, std::string> run_metadata(const Settings& s, std::s
   if (s.no_rhythm_loss) m["train.no_rhythm_loss"] = "1";
   if (s.no_reg_loss) m["train.no_reg_loss"] = "1";
   if (s.no_vae) m["train.no_vae"] = "1";
+  if (s.mask_missing) m["train.mask_missing"] = "1";
   if (s.label_scale > 0) m["train.label_scale"] = num(s.label_scale);
   if (s.anneal_decay >= 0) m["train.anneal_decay"] = num(s.anneal_decay);
   return m;
@@ -98,6 +102,7 @@ inline void adopt_run_options(Settings& s, const std::map<std::string, std::stri
   flag("train.no_rhythm_loss", "--no-rhythm-loss", s.no_rhythm_loss);
   flag("train.no_reg_loss", "--no-reg-loss", s.no_reg_loss);
   flag("train.no_vae", "--no-vae", s.no_vae);
+  flag("train.mask_missing", "--mask-missing", s.mask_missing);
   // Numbers recorded only when used: a stored one is kept; one given on the command line must agree with it.
   auto number = [&](const char* key, const char* option, double& field) {
     auto it = meta.find(key);
@@ -147,6 +152,7 @@ int run(Settings s) {
   // Paper Table 5's ablations: without L_r (the rhythm branch's audio loss) or without L_reg (the input
   // reconstruction regulariser).
   if (s.no_rhythm_loss) topt.loss.audio.weight = 0;
+  topt.loss.mask_missing = s.mask_missing;
   if (s.no_reg_loss) topt.loss.recon_input.weight = 0;
   // The annealed weights (the paper-era KL and velocity weights, HEAD's KL) grow as w - (w - start) decay^step; the
   // paper-era 0.99995 reaches 63 % of w after 20000 steps, 10 % after 2100: a short run can ask for a faster decay.
@@ -190,6 +196,12 @@ int run(Settings s) {
   std::cerr << "train: " << data.clips().size() << " clips; windows c=1/c=0: train " << count(motion::Split::train, 1)
             << "/" << count(motion::Split::train, 0) << ", val " << count(motion::Split::val, 1) << "/"
             << count(motion::Split::val, 0) << "\n";
+  const std::vector<std::size_t> absent = motion::absent_points(data);
+  if (!absent.empty()) {
+    std::cerr << "train: points missing in every training frame (recorded in the model, generated as missing):";
+    for (std::size_t p : absent) std::cerr << ' ' << motion::freemo54().joints[p];
+    std::cerr << "\n";
+  }
 
   model::Parameters<Net> params(Net{}, s.seed);
   if (s.resume) model::load_into(params, resumed, s.output);
@@ -202,6 +214,7 @@ int run(Settings s) {
   card.stats = data.stats();
   card.mean_pose = motion::mean_frame(data);  // the default initial pose of generation
   card.latent = topt.latent;
+  card.absent_points = absent;
   card.metadata = run_metadata(s, topt.shard_count());
   card.metadata["train.steps"] = std::to_string(s.steps);
 
@@ -261,32 +274,45 @@ inline Command add_train(CLI::App& app) {
   auto s = std::make_shared<train_cli::Settings>();
   CLI::App* cmd = app.add_subcommand("train", "Train a FreeMo model on a manifest of (audio, motion) clips");
   s->cmd = cmd;
-  cmd->add_option("--manifest", s->manifest, "Manifest: '<audio> <motion> [train|val|test] [speaker=<name>]' lines");
-  cmd->add_option("--preset", s->preset, "Model size: small (default) or paper");
+  cmd->add_option("--manifest", s->manifest,
+                  "Manifest: '<audio> <motion> [train|val|test] [speaker=<name>]' lines; required unless --resume "
+                  "(which takes the run's)");
+  cmd->add_option("--preset", s->preset, "Model size: small or paper");
   cmd->add_option("-o,--output", s->output, "The model file to write (and, with --resume, to continue)")->required();
-  cmd->add_option("--steps", s->steps, "Train until this many steps are done (paper: 50000)");
-  cmd->add_option("--seed", s->seed, "Seed of the initial weights, the data order and the noise (official 1)");
+  cmd->add_option("--steps", s->steps, "Train until this many steps are done (paper: 50000)")->check(whole_number(1));
+  cmd->add_option("--seed", s->seed, "Seed of the initial weights, the data order and the noise (official 1)")
+      ->check(whole_number());
   cmd->add_flag("--resume", s->resume, "Continue the run in the -o file to --steps");
-  cmd->add_option("--batch", s->batch, "Windows of each mode per step (official 64 + 64)");
-  cmd->add_option("--threads", s->threads, "Worker threads (default: all cores)");
+  cmd->add_option("--batch", s->batch, "Windows of each mode per step (official 64 + 64)")->check(whole_number(1));
+  cmd->add_option("--threads", s->threads,
+                  "Worker threads (0: all cores); they do not change the result, which --shards fixes: at most "
+                  "2 x shards of them share a step's forward and backward passes, all of them the gradient sum")
+      ->check(whole_number());
   cmd->add_option("--shards", s->shards,
-                  "Parts of each batch computed in parallel (default: half the threads, rounded up); the result "
-                  "depends on it, not on --threads");
+                  "Parts of each mode's batch computed in parallel; the result depends on it (and is the same on "
+                  "every machine for the same shards), not on --threads")
+      ->check(whole_number(1));
   cmd->add_option("--lr", s->lr, "Adam's learning rate (official 1e-4)");
   cmd->add_option("--losses", s->losses, "Loss weights: paper (the paper-era defaults) or head (the official HEAD)");
-  cmd->add_option("--stride", s->stride, "Frames between window starts (official 1)");
+  cmd->add_option("--stride", s->stride, "Frames between window starts (official 1)")->check(whole_number(1));
   cmd->add_option("--speaker", s->speaker, "auto_label thresholds for clips without speaker=<name>");
-  cmd->add_option("--validate-every", s->validate_every, "A validation pass every N steps (0: never)");
-  cmd->add_option("--checkpoint-every", s->checkpoint_every, "Write the model file every N steps (0: at the end)");
+  cmd->add_option("--validate-every", s->validate_every, "A validation pass every N steps (0: never)")
+      ->check(whole_number());
+  cmd->add_option("--checkpoint-every", s->checkpoint_every, "Write the model file every N steps (0: at the end)")
+      ->check(whole_number());
   cmd->add_option("--log", s->log, "Write every step's loss terms to this CSV file");
   cmd->add_flag("--no-progress", s->no_progress, "No progress bar");
   cmd->add_flag("--no-rhythm-loss", s->no_rhythm_loss, "Ablation: train without L_r (its weight 0; paper Table 5)");
+  cmd->add_flag("--mask-missing", s->mask_missing,
+                "Leave missing points (confidence 0) out of every loss term, not only the pose-mode L_rec as the "
+                "official code does");
   cmd->add_option("--label-scale", s->label_scale,
                   "Multiply auto_label's length and speed thresholds by this for every clip (data whose hands move "
-                  "less than the TED speakers')");
+                  "less than the TED speakers'; 0: the thresholds as they are)");
   cmd->add_option("--anneal-decay", s->anneal_decay,
                   "Decay of the annealed loss weights, w - (w - start) D^step (paper-era 0.99995: 63 % of w after "
-                  "20000 steps; 0.999: after 1000)");
+                  "20000 steps; 0.999: after 1000; default: the --losses' own)")
+      ->default_str("");
   cmd->add_flag("--no-reg-loss", s->no_reg_loss, "Ablation: train without L_reg (its weight 0; paper Table 5)");
   cmd->add_flag("--no-vae", s->no_vae,
                 "Baseline: the model with its VAE removed (z = 0 at every chunk, no L_vae), a deterministic regression");
@@ -297,7 +323,7 @@ inline Command add_train(CLI::App& app) {
               const io::Checkpoint c = io::load_checkpoint(settings.output);
               train_cli::adopt_run_options(settings, c.metadata, settings.output);
             } else if (settings.manifest.empty()) {
-              throw value_error("train: give --manifest FILE (or --resume)");
+              throw value_error("train: --manifest is required (unless --resume continues the run in -o)");
             }
             if (settings.steps == 0) throw value_error("train: --steps must be positive");
             return with_preset(settings.preset, [&]<class Net>() { return train_cli::run<Net>(settings); });

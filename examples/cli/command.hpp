@@ -4,6 +4,8 @@
 #pragma once
 
 #include <CLI/CLI.hpp>
+#include <algorithm>
+#include <cstdint>
 #include <exception>
 #include <functional>
 #include <optional>
@@ -25,6 +27,27 @@ inline std::optional<double> parse_number(const std::string& text) {
   } catch (const std::exception&) {
   }
   return std::nullopt;
+}
+
+/// CLI11 check of a count, size or seed option: a whole decimal number >= `min`. CLI11 alone reads "-3" into an
+/// unsigned option as 2^64 - 3 and "010" as octal 8; this refuses a sign, a fraction, hex and a number over 2^64 - 1,
+/// and drops leading zeros. Its message follows the option's name: "--samples: must be at least 1, got 0".
+inline CLI::Validator whole_number(std::uint64_t min = 0) {
+  return CLI::Validator(
+      [min](std::string& v) -> std::string {
+        const std::string at_least = min ? " >= " + std::to_string(min) : std::string(" >= 0");
+        if (v.empty() || v.find_first_not_of("0123456789") != std::string::npos)
+          return "expected a whole number" + at_least + ", got '" + v + "'";
+        v.erase(0, std::min(v.find_first_not_of('0'), v.size() - 1));
+        std::uint64_t n = 0;
+        for (const char c : v) {
+          const auto d = static_cast<std::uint64_t>(c - '0');
+          if (n > (UINT64_MAX - d) / 10) return "'" + v + "' is too large";
+          n = n * 10 + d;
+        }
+        return n >= min ? std::string() : "must be at least " + std::to_string(min) + ", got " + v;
+      },
+      min == 0 ? std::string() : min == 1 ? std::string("POSITIVE") : ">=" + std::to_string(min));
 }
 
 }  // namespace freemo::cli

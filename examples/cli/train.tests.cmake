@@ -36,6 +36,24 @@ add_test(NAME cli.train.resume_other_seed COMMAND ${FREEMO_CLI} train --resume -
                                                   -o ${_dir}/straight.freemo)
 set_tests_properties(cli.train.resume_other_seed PROPERTIES FIXTURES_REQUIRED cli_trained
                      PASS_REGULAR_EXPRESSION "freemo: --resume: --seed differs from the run in")
+# The default result does not depend on the machine: the default --shards is a fixed 1, and the thread count does not
+# change the result, so 1, 2 and 3 threads write the same file, byte for byte (the former default, half the threads
+# rounded up, gave 3 threads 2 shards).
+foreach(_t 1 2 3)
+  add_test(NAME cli.train.threads_${_t} COMMAND ${FREEMO_CLI} train --manifest ${_manifest} --batch 4 --seed 3 --steps 2
+                                                --no-progress --threads ${_t} -o ${_dir}/threads_${_t}.freemo)
+  set_tests_properties(cli.train.threads_${_t} PROPERTIES FIXTURES_SETUP cli_threads_${_t}
+                       PASS_REGULAR_EXPRESSION "wrote [^\n]*threads_${_t}\\.freemo \\(step 2\\)")
+endforeach()
+foreach(_t 2 3)
+  add_test(NAME cli.train.threads_1_${_t}_same_file COMMAND ${CMAKE_COMMAND} -E compare_files
+                                                             ${_dir}/threads_1.freemo ${_dir}/threads_${_t}.freemo)
+  set_tests_properties(cli.train.threads_1_${_t}_same_file PROPERTIES
+                       FIXTURES_REQUIRED "cli_threads_1;cli_threads_${_t}")
+endforeach()
+add_test(NAME cli.train.threads_default_shards COMMAND ${FREEMO_CLI} inspect ${_dir}/threads_3.freemo)
+set_tests_properties(cli.train.threads_default_shards PROPERTIES FIXTURES_REQUIRED cli_threads_3
+                     PASS_REGULAR_EXPRESSION "train\\.shards = 1\n")
 # --anneal-decay: recorded in the file; a resume keeps it and refuses another; out of [0, 1) is refused.
 add_test(NAME cli.train.anneal_decay COMMAND ${FREEMO_CLI} train ${_common} --steps 2 --anneal-decay 0.5
                                              --log ${_dir}/anneal.csv -o ${_dir}/anneal.freemo)
@@ -57,7 +75,7 @@ add_test(NAME cli.train.anneal_decay_resume_added COMMAND ${FREEMO_CLI} train --
                                                           --no-progress -o ${_dir}/straight.freemo)
 set_tests_properties(cli.train.anneal_decay_resume_added PROPERTIES FIXTURES_REQUIRED cli_trained
                      PASS_REGULAR_EXPRESSION "freemo: --resume: --anneal-decay differs from the run in [^\n]*own schedule")
-foreach(_bad "no_manifest;train --preset small -o ${_dir}/x.freemo;freemo: train: give --manifest FILE"
+foreach(_bad "no_manifest;train --preset small -o ${_dir}/x.freemo;^freemo: train: --manifest is required \\(unless --resume[^\n]*\n$"
              "preset;train --manifest ${_manifest} --preset huge -o ${_dir}/x.freemo;unknown model preset 'huge'"
              "batch;train --manifest ${_manifest} --batch 64 --steps 1 -o ${_dir}/x.freemo;a step needs 64 of each"
              "resume_missing;train --resume -o ${_dir}/missing.freemo;missing\\.freemo"

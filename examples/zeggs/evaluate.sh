@@ -16,8 +16,8 @@ freemo=${FREEMO:-$root/build/bin/freemo}
 export FREEMO=$freemo  # for prepare.sh
 bash "$root/examples/zeggs/prepare.sh" "$data" "$out"
 
-# train NAME STEPS [freemo train options...]: OUT_DIR/NAME.freemo, the recipe of train.sh (batch 16, seed 1,
-# label scale 0.25), resumed from a shorter run of the same options when there is one.
+# train NAME STEPS [freemo train options...]: OUT_DIR/NAME.freemo, the recipe of train.sh (batch 16, seed 1, the
+# official switch-label thresholds).
 train() {
   local name=$1 steps=$2
   shift 2
@@ -26,7 +26,7 @@ train() {
   local start
   start=$(date +%s)
   "$freemo" train --manifest "$out/manifest.txt" --preset small --batch 16 --steps "$steps" --seed 1 --threads 1 \
-    --label-scale 0.25 --validate-every 500 --checkpoint-every 0 --log "$out/${name}_losses.csv" --no-progress \
+    --validate-every 500 --checkpoint-every 0 --log "$out/${name}_losses.csv" --no-progress \
     "$@" -o "$model.part" > "$out/${name}_train.log" 2>&1
   mv "$model.part" "$model"
   echo "evaluate.sh: $name ($steps steps) in $(( $(date +%s) - start )) s"
@@ -58,9 +58,9 @@ for steps in 2000 4000; do
     --split test --samples 64 --save-fgd-encoder fgd_encoder.freemo --no-progress -o "eval_$steps.md"
   "$freemo" eval --model "zeggs$steps.freemo" --regression "novae$steps.freemo" --manifest eval_manifest.txt \
     --split test --samples 64 --smooth-seams --no-progress -o "eval_${steps}_smoothed.md"
-  # The prosody switch at the training windows' c = 1 rate (84 of 727) instead of its median rule.
+  # The prosody switch at the training windows' c = 1 rate (508 of the 726 labelled) instead of its median rule.
   "$freemo" eval --model "zeggs$steps.freemo" --regression "novae$steps.freemo" --manifest eval_manifest.txt \
-    --split test --samples 64 --switch-rate 0.1155 --smooth-seams --no-progress -o "eval_${steps}_rate_smoothed.md"
+    --split test --samples 64 --switch-rate 0.6997 --smooth-seams --no-progress -o "eval_${steps}_rate_smoothed.md"
 done
 for steps in 2000 4000; do
   "$freemo" eval --model "zeggs_a998_$steps.freemo" --regression "novae_a998_$steps.freemo" \

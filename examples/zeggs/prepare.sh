@@ -1,7 +1,10 @@
 #!/usr/bin/env bash
-# Prepares the real ZEGGS take (../shared/data/zeggs/067_Speech_2_part1: 50 s of motion capture and speech) for
+# Prepares the real ZEGGS take (DATA_DIR/zeggs/067_Speech_2_part1: 50 s of motion capture and speech, docs/data.md) for
 # `freemo train` and `freemo eval`: the BVH mapped to FreeMo's 54 points, projected to 2D, at 25 fps
 # (`freemo convert`, docs/motion.md), then motion and audio cut into train = [0, 40 s) and val = [40 s, 50 s).
+# The capture skeleton has no nose, eyes or ears: the nose is approximated on the head's axis (--approximate-nose),
+# since localisation divides by the neck-nose distance; the eyes and ears stay missing (NaN in the .npy files), and
+# training and evaluation leave them out.
 # Writes OUT_DIR/{train,val}.{npy,wav}, OUT_DIR/manifest.txt (train + val, for training) and
 # OUT_DIR/eval_manifest.txt (the same clips, the last 10 s as `test`, for evaluation). Nothing is written into the
 # repository: the data's licence (ZEGGS: CC BY-NC-ND 4.0) forbids redistributing it or derivatives.
@@ -20,7 +23,8 @@ done
 [[ -x $freemo ]] || { echo "prepare.sh: $freemo not found (build freemo_cli or set FREEMO)" >&2; exit 1; }
 command -v sox >/dev/null || { echo "prepare.sh: needs sox" >&2; exit 1; }
 mkdir -p "$out"
-"$freemo" convert "$take.bvh" -o "$out/full.npy" --skeleton freemo54 --to-2d --fps 25
+"$freemo" convert "$take.bvh" -o "$out/full.npy" --skeleton freemo54 --to-2d --fps 25 \
+  --approximate-nose
 # 25 fps: frames [0, 1000) = [0, 40 s), [1000, 1250) = [40 s, 50 s)
 /usr/bin/python3 - "$out" <<'PY'
 import sys, numpy as np

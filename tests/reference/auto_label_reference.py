@@ -1,8 +1,8 @@
 #!/usr/bin/python3
-"""numpy reimplementation of FreeMo's switch pseudo-label `auto_label` (official src/data_utils/checker.py with the
-thresholds of consts.py checker_stats), written from the description in ../shared/reference/freemo-official-code.md
-§5, vectorised over many windows. It cross-checks the C++ `freemo::motion::auto_label_detail`
-(include/freemo/motion/auto_label.hpp).
+"""numpy reimplementation of FreeMo's switch pseudo-label `auto_label` (official code
+TheTempAccount/Co-Speech-Motion-Generation b721f97, src/data_utils/checker.py `auto_label` with the thresholds of
+src/data_utils/consts.py `checker_stats`), vectorised over many windows. It cross-checks the C++
+`freemo::motion::auto_label_detail` (include/freemo/motion/auto_label.hpp).
 
 A window is (50, 108): M_{i-1} then M_i, localised units (neck-centred, neck-nose scaled, not z-scored), 54 points
 interleaved x, y; his = frames 15-24, fut = frames 40-49; left hand = points 12-32, right hand = 33-53.
@@ -34,7 +34,7 @@ THRESHOLDS = {"default": (3, 2), "daniel_susskind": (2, 2), "Keller_Rinaudo": (3
 
 
 def cues(windows):
-    """windows: (K, 50, 108) -> dict of per-window cue values and votes (reference §5)."""
+    """windows: (K, 50, 108) -> dict of per-window cue values and votes (the five cues of checker.py)."""
     w = np.asarray(windows, dtype=np.float64)
     k = w.shape[0]
     p = w.reshape(k, 50, 54, 2)

@@ -1,7 +1,9 @@
 #!/usr/bin/python3
-"""The FreeMo paper model "(A)" and its training objective in PyTorch (float64), written from the reference notes
-(/work/shared/reference/freemo-official-code.md sec. 3 (A), sec. 4; paper eq. 5-11), with the parameter names of the
-C++ kit (include/freemo/model/paper_policies.hpp), so weights move between the two by name.
+"""The FreeMo paper model "(A)" and its training objective in PyTorch (float64), written from the official code
+(TheTempAccount/Co-Speech-Motion-Generation: the Oct-2021 release 5641b54, nets/Core.py, seq_encoder.py,
+latent_encoder.py, latent_decoder.py, seq_decoder.py, audio2pose.py; the losses of b721f97 src/nets/freeMo_dev.py
+L692-832 and src/losses/losses.py, with the paper-era arguments of 5641b54 generate_on_audio.py L58-101) and the
+paper (eq. 5-11), with the parameter names of the C++ kit (include/freemo/model/paper_policies.hpp), so weights move between the two by name.
 
   /usr/bin/python3 tests/reference/freemo_reference.py golden [OUT_DIR]
       writes the small-width parity case (default tests/golden/freemo_small): inputs, weights, outputs of both modes

@@ -291,7 +291,7 @@ class ResBlock(nn.Module):
 
 
 def audio2pose_small():
-    """FreeMo's Audio2Pose (paper model G_r, freemo-official-code.md section 3 (A)) at small widths as one flat
+    """FreeMo's Audio2Pose (paper model G_r, official Oct-2021 nets/audio2pose.py) at small widths as one flat
     nn.Sequential: encoder 3 x [ReflectionPad1d(2), Conv1d(k7), LeakyReLU(0.2), AvgPool1d(2)], channels 4->6->8->8,
     length 40->19->8->3; decoder [Upsample x2, ReflectionPad1d(3), Conv1d(8->8,k7), Dropout(0.2), LeakyReLU(0.2)],
     [Upsample x2, ReflectionPad1d(3), Conv1d(8->6,k7), Dropout(0.2), LeakyReLU(0.2)],

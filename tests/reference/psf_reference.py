@@ -8,7 +8,8 @@ The DCT is scipy.fftpack.dct(type=2, norm='ortho') written as a matrix product. 
              highfreq=None, preemph=0.97, ceplifter=22, appendEnergy=True)
 
 has psf's signature and defaults (rectangular window). Checked against the library's own output: the goldens in
-../shared/data/golden/mfcc (see tests/reference/README.md, section MFCC, for the measured error).
+<FREEMO_DATA>/golden/mfcc (docs/data.md says how to make them; see tests/reference/README.md, section MFCC, for the
+measured error).
 """
 
 import decimal

@@ -1,6 +1,7 @@
 // Audio features belonging to motion frames: rows [r a, r b) of a (frames, coefficients) feature matrix for motion
 // frames [a, b), r = feature frames per motion frame (4 for psf_paper at 25 fps: 100 Hz / 25 Hz; 1 for psf_dev),
-// padded at the end of the signal by the official code's rules (official-code notes §2):
+// padded at the end of the signal by the official code's rules (TheTempAccount/Co-Speech-Motion-Generation: b721f97
+// and the Oct-2021 release 5641b54):
 //
 //   ChunkPadding::zeros    inference, both models: the paper model's generate_on_audio.py zero-pads each 1 s chunk
 //                          to 100 MFCC frames; the dev model's infer_on_audio takes mfcc[:, 25s : 25s+25] zero-padded.

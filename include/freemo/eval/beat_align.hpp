@@ -3,7 +3,7 @@
 //   BA = (1 / |B_a|) sum_{t_a in B_a} exp(-min_{t_m in B_m} (t_a - t_m)^2 / (2 sigma^2))
 //
 // averaged over audio beats B_a (each speech onset looks for its nearest motion beat; BEAT / CaMN
-// scripts/BEAT_2022/utils/metric.py `alignment`, EMAGE `BC`, DiffGesture; ../reference/peers-and-metrics.md §3.3).
+// scripts/BEAT_2022/utils/metric.py `alignment`, EMAGE `BC`, DiffGesture).
 // `direction = motion_to_audio` averages over motion beats instead (the AIST++/Bailando form). Times in seconds.
 //
 // Motion beats (the kit's definition, after EMAGE's velocity minima): the speed of frame t, 1 <= t <= T-2, is the

@@ -1,9 +1,9 @@
 // Diversity metrics of a set of generated motions.
 //
-//   diversity  FreeMo's (paper §4 "Diversity and Quality"; official src/evaluation/metrics.py `diversity`,
-//              ../reference/freemo-official-code.md §7): the mean over all pairs i < j of the N samples (64 in the
-//              paper, generated from the same initial pose) of mean_{t,d} |x_i - x_j|, the L1 distance averaged over
-//              frames and dims. N(N-1)/2 pairs (2016 for 64); at least 2 samples.
+//   diversity  FreeMo's (paper §4 "Diversity and Quality"; official TheTempAccount/Co-Speech-Motion-Generation
+//              b721f97, src/evaluation/metrics.py `diversity`): the mean over all pairs i < j of the N samples (64 in
+//              the paper, generated from the same initial pose) of mean_{t,d} |x_i - x_j|, the L1 distance averaged
+//              over frames and dims. N(N-1)/2 pairs (2016 for 64); at least 2 samples.
 //   l1div      BEAT / EMAGE's L1div (scripts/BEAT_2022/utils/metric.py `L1div`): for each sample, the mean pose over
 //              its frames m; L1div = sum over all frames of sum_d |x_{t,d} - m_d|, divided by the number of frames
 //              (summed over dims, averaged over frames: the mean absolute deviation from the mean pose).

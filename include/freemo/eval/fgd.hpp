@@ -1,7 +1,8 @@
-// FGD, Fréchet Gesture Distance (Yoon et al. 2020; ../reference/peers-and-metrics.md §3.2): the Fréchet distance
-// (frechet.hpp) between real and generated motion windows in the feature space of a motion autoencoder trained in
-// the kit. FreeMo itself reports no FGD; FGD numbers are only comparable under one encoder checkpoint, window length
-// and pose representation, so the kit fixes them (docs/evaluation.md "FGD protocol"):
+// FGD, Fréchet Gesture Distance (Yoon et al. 2020, "Speech gesture generation from the trimodal context";
+// ai4r/Gesture-Generation-from-Trimodal-Context): the Fréchet distance (frechet.hpp) between real and generated
+// motion windows in the feature space of a motion autoencoder trained in the kit. FreeMo itself reports no FGD; FGD
+// numbers are only comparable under one encoder checkpoint, window length and pose representation, so the kit fixes
+// them (docs/evaluation.md "FGD protocol"):
 //
 //   input     windows of Frames = 25 frames (1 s at 25 fps) x Dims = 108 (FreeMo-54, all points), standardised per
 //             coordinate with the real training windows' statistics (window_input.hpp)

@@ -1,6 +1,6 @@
 // The Fréchet distance between two Gaussians fitted to feature sets: the core of FGD (Yoon et al. 2020, "Speech
 // gesture generation from the trimodal context"; pytorch-fid `calculate_frechet_distance`, as DiffGesture and EMAGE
-// use it; ../reference/peers-and-metrics.md §3.2).
+// use it).
 //
 //   FD = ||mu_1 - mu_2||^2 + Tr(S_1 + S_2 - 2 (S_1 S_2)^{1/2})
 //

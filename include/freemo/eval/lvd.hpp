@@ -1,5 +1,5 @@
 // LVD, landmark velocity difference: FreeMo's syncing metric (paper §4 "Syncing"; official code
-// src/evaluation/metrics.py `LVD` / `Batch_LVD`, ../reference/freemo-official-code.md §7).
+// TheTempAccount/Co-Speech-Motion-Generation b721f97, src/evaluation/metrics.py `LVD` / `Batch_LVD`).
 //
 //   L      = min(frames of the prediction, frames of the ground truth)
 //   keep frames [begin, L - end_trim)            (defaults 25 and 10: the 1 s seed and the last 10 frames)

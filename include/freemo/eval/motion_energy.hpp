@@ -1,7 +1,7 @@
 // How much a motion moves: the mean absolute velocity and acceleration per coordinate.
 //
 //   velocity      mean over samples, frames t in [0, F-1) and dims of |x_{t+1,d} - x_{t,d}| (per coordinate, as the
-//                 official LVD's velocity, ../reference/freemo-official-code.md §7)
+//                 official LVD's velocity, src/evaluation/metrics.py `Batch_LVD`)
 //   acceleration  mean over samples, t in [0, F-2) and dims of |x_{t+2,d} - 2 x_{t+1,d} + x_{t,d}|
 //
 // Units per frame (per frame squared). Generated motion that is smoother than the capture it imitates has a lower

@@ -6,7 +6,7 @@
 // sequences into fixed-length windows; none of them does I/O, so a caller (freemo metrics, a trainer's validation
 // loop) passes tensors it already holds.
 //
-// The arm-and-hand point set is the one of the official LVD (../reference/freemo-official-code.md §7,
+// The arm-and-hand point set is the one of the official LVD (TheTempAccount/Co-Speech-Motion-Generation b721f97,
 // src/evaluation/metrics.py `hand_points`: BODY_25 points 1-7 and the 42 hand points, after `cvt25` puts the
 // prediction into the GT's BODY_25+hands layout). In FreeMo's 54-point layout (freemo/motion/skeleton.hpp) those
 // are neck 1, shoulders/elbows/wrists 2-7 and the hands 12-53: 49 points, 98 dims.
@@ -89,6 +89,38 @@ Tensor<T> select_points(const Tensor<T>& x, std::span<const std::size_t> points,
     for (std::size_t j = 0; j < points.size(); ++j)
       for (std::size_t c = 0; c < point_dim; ++c) y.data()[r * w + j * point_dim + c] = x.data()[r * d + points[j] * point_dim + c];
   return y;
+}
+
+/// The points (2-D: dims 2p, 2p+1) whose coordinates are NaN in every row of a (..., dims) tensor: points a file marks
+/// missing throughout, as `freemo generate` writes the points a model never saw in training (model/generate.hpp) and
+/// the .npy writer writes missing points (motion/npy_motion.hpp). Ascending; empty for an empty tensor.
+template <class T>
+std::vector<std::size_t> missing_points(const Tensor<T>& x, std::size_t point_dim = 2) {
+  std::vector<std::size_t> out;
+  if (x.dimension() == 0 || x.size() == 0 || point_dim == 0) return out;
+  const std::size_t d = x.shape().back(), rows = x.size() / d;
+  for (std::size_t p = 0; p < d / point_dim; ++p) {
+    bool all = true;
+    for (std::size_t r = 0; r < rows && all; ++r)
+      for (std::size_t c = 0; c < point_dim && all; ++c) all = std::isnan(static_cast<double>(x.data()[r * d + p * point_dim + c]));
+    if (all) out.push_back(p);
+  }
+  return out;
+}
+
+/// Sets the coordinates of `points` to 0 in every row of a (..., dims) tensor: a point missing on either side of a
+/// comparison is compared as the same constant on both, so it adds nothing to any metric.
+template <class T>
+void clear_points(Tensor<T>& x, std::span<const std::size_t> points, std::size_t point_dim = 2) {
+  if (x.dimension() == 0 || x.size() == 0) return;
+  const std::size_t d = x.shape().back(), rows = x.size() / d;
+  for (auto p : points) {
+    if ((p + 1) * point_dim > d)
+      throw shape_error("freemo::eval::clear_points: point " + std::to_string(p) + " is outside a motion of " +
+                        std::to_string(d) + " dims");
+    for (std::size_t r = 0; r < rows; ++r)
+      for (std::size_t c = 0; c < point_dim; ++c) x.data()[r * d + p * point_dim + c] = T(0);
+  }
 }
 
 /// Windows of `length` frames every `stride` frames of each sample of a (samples, frames, dims) tensor (or of a

@@ -1,5 +1,5 @@
 // Metrics against the one ground truth: PCK and the mean L1 distance (Speech2Gesture, Ginosar et al. 2019;
-// amirbar/speech2gesture common/evaluation.py `compute_pck`, ../reference/peers-and-metrics.md §3.6).
+// amirbar/speech2gesture common/evaluation.py `compute_pck`).
 //
 //   PCK   for each frame t of the ground truth, r_t = alpha * max(w_t, h_t), where w_t and h_t are the width and
 //         height of the bounding box of the GT frame's points; a predicted point is correct when its Euclidean

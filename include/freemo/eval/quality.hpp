@@ -3,7 +3,9 @@
 // on held-out generated windows (FreeMo reports 0.502, the deterministic baselines 0.16-0.38, no score of real
 // motion). What real motion scores depends on the window count: at the 10 windows of a 10 s clip a real clip scores
 // about 0.97 under v2 below, not 0.5, because the classifier is trained on 5 of them. The official repository does
-// not contain the classifier (../reference/freemo-official-code.md §7), so the kit fixes its protocol (docs/evaluation.md "Quality protocol"):
+// not contain the classifier (TheTempAccount/Co-Speech-Motion-Generation b721f97 has only
+// src/evaluation/get_quality_samples.py, which dumps the samples), so the kit fixes its protocol (docs/evaluation.md
+// "Quality protocol"):
 //
 //   input     windows of 25 frames x 108 dims, standardised with the real windows' statistics (window_input.hpp)
 //   network   Linear(Frames*Dims, Hidden = 32) - LeakyReLU(0.01) - Linear(Hidden, 1): the logit of "real"

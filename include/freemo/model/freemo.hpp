@@ -11,6 +11,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <optional>
 #include <span>
 #include <string>
 #include <string_view>
@@ -28,7 +29,8 @@ namespace freemo::model {
 /// The switch label of a window or chunk.
 enum class Mode { zero = 0, trans = 1 };
 
-/// One batch of training windows: M_{i-1}, M_i (B, P, T), their confidences (empty: all ones), the audio chunk of
+/// One batch of training windows: M_{i-1}, M_i (B, P, T), the confidences of M_i (`confidence`) and of M_{i-1}
+/// (`history_confidence`; each empty: all ones; 0 marks a missing point, left out of the losses), the audio chunk of
 /// M_i (B, A, La; needed in zero mode) and the reparameterisation noise eps (B, L) (empty: drawn from ctx.seed).
 /// `latent = false` trains the model with its VAE removed (the deterministic regression baseline of paper Table 1):
 /// z = 0 in trans windows too and no L_vae in either mode, so the posterior gets no gradient.
@@ -40,6 +42,7 @@ struct Window {
   Tensor<T> audio;
   Tensor<T> noise;
   bool latent = true;
+  Tensor<T> history_confidence{};  ///< last, so {history, future, confidence, audio, noise} still initialises a Window
 };
 
 /// What a training forward produced.
@@ -199,19 +202,27 @@ struct FreeMo {
     L.w_reg = opt.recon_input.at(step);
     L.w_velocity = opt.velocity.at(step);
     Tensor<T> g_vel;
+    // With mask_missing, the missing points' values (nullopt: none is missing, the official unmasked terms).
+    const std::optional<Tensor<T>> fut_present =
+        opt.mask_missing ? present_mask(in.confidence, in.future) : std::nullopt;
+    const std::optional<Tensor<T>> his_present =
+        opt.mask_missing ? present_mask(in.history_confidence, in.history) : std::nullopt;
+    const Tensor<T>* fp = fut_present ? &*fut_present : nullptr;
+    const Tensor<T>* hp = his_present ? &*his_present : nullptr;
     if (trans) {
       const Tensor<T> mask = confidence_mask(in.confidence, in.future, opt.confidence_threshold);
       L.rec = nn::mse_loss(out.prediction, in.future, g ? &g->prediction : nullptr, &mask);
       L.vae = gated_kl(out.mu, out.logvar, opt.kl_tolerance, g ? &g->mu : nullptr, g ? &g->logvar : nullptr);
     } else {
-      L.rec = nn::mse_loss(out.prediction, in.future, g ? &g->prediction : nullptr);
+      L.rec = nn::mse_loss(out.prediction, in.future, g ? &g->prediction : nullptr, fp);
       L.vae = zero_latent_loss(out.mu, out.logvar, opt.zero_latent_form, g ? &g->mu : nullptr,
                                g ? &g->logvar : nullptr);
-      L.rhythm = nn::mse_loss(out.rhythm, temporally_centred(in.future), g ? &g->rhythm : nullptr);
+      L.rhythm = nn::mse_loss(out.rhythm, temporally_centred(in.future, fp), g ? &g->rhythm : nullptr, fp);
     }
-    L.velocity = velocity_loss(out.prediction, in.future, in.history, opt.velocity_length, g ? &g_vel : nullptr);
-    L.reg = static_cast<double>(nn::mse_loss(out.recon_history, in.history, g ? &g->recon_history : nullptr)) +
-            static_cast<double>(nn::mse_loss(out.recon_future, in.future, g ? &g->recon_future : nullptr));
+    L.velocity =
+        velocity_loss(out.prediction, in.future, in.history, opt.velocity_length, g ? &g_vel : nullptr, fp, hp);
+    L.reg = static_cast<double>(nn::mse_loss(out.recon_history, in.history, g ? &g->recon_history : nullptr, hp)) +
+            static_cast<double>(nn::mse_loss(out.recon_future, in.future, g ? &g->recon_future : nullptr, fp));
     L.total = L.w_rec * L.rec + L.w_vae * L.vae + L.w_rhythm * L.rhythm + L.w_reg * L.reg + L.w_velocity * L.velocity;
     if (!g) return L;
     const T wr = static_cast<T>(L.w_rec), wv = static_cast<T>(L.w_vae), wa = static_cast<T>(L.w_rhythm),

@@ -1,9 +1,11 @@
-// Generating motion from speech with a trained FreeMo (official 2021 generate_on_audio.py `evaluate`, HEAD
-// freeMo_dev.py infer_on_audio L834-916; reference §6): sequentially over 1 s chunks, from an initial pose chunk;
-// chunk s takes the previous chunk (all T frames of the last prediction, rhythm included), its switch code c_s
-// (1: z from the Prior, fresh per sample; 0: z = 0 and G_r of the chunk's audio added), and predicts T new frames.
-// No overlap, no blending: the chunks are concatenated. N samples run as one batch; the output is denormalised
-// (localised units: neck at the origin, units of the neck-nose distance, as the training data).
+// Generating motion from speech with a trained FreeMo (official TheTempAccount/Co-Speech-Motion-Generation: the
+// Oct-2021 release 5641b54 generate_on_audio.py `evaluate`, and b721f97 src/nets/freeMo_dev.py `infer_on_audio`
+// L834-916): sequentially over 1 s chunks, from an initial pose chunk; chunk s takes the previous chunk (all T
+// frames of the last prediction, rhythm included), its switch code c_s (1: z from the Prior, fresh per sample; 0:
+// z = 0 and G_r of the chunk's audio added), and predicts T new frames. No overlap, no blending: the chunks are
+// concatenated. N samples run as one batch; the output is denormalised (localised units: neck at the origin, units
+// of the neck-nose distance, as the training data). The points a model never saw in training
+// (GenerateOptions::absent_points, from its card) are NaN in the output: missing.
 //
 // The audio of chunk s is the features' rows of motion frames [sT, (s+1)T), zero-padded past the end of the signal
 // (the paper model's generate_on_audio.py pads each chunk to 100 MFCC frames with zeros; audio/align.hpp).
@@ -15,6 +17,7 @@
 #include <algorithm>
 #include <cstddef>
 #include <cstdint>
+#include <limits>
 #include <span>
 #include <string>
 #include <vector>
@@ -38,6 +41,10 @@ struct GenerateOptions {
   std::size_t frames_per_chunk = 25;  ///< T: frames of one chunk (1 s at 25 fps)
   double fps = 25;            ///< motion frame rate (the features must have a whole number of rows per frame)
   bool latent = true;         ///< false: z = 0 at c = 1 too (a model trained without its VAE, TrainOptions::latent)
+  /// Points (indices into the pose's points, D / 2 of them) the model never saw in training (ModelCard::
+  /// absent_points): they enter every chunk at the mean (normalised 0), as the training windows held them, and come
+  /// out as NaN (missing).
+  std::vector<std::size_t> absent_points;
 };
 
 /// The options a trained model's card fixes (frame rate, chunk length, z = 0 for a model trained without its VAE),
@@ -50,6 +57,7 @@ GenerateOptions generate_options(const ModelCard<T>& card, std::size_t samples, 
   o.fps = card.fps;
   o.frames_per_chunk = card.frames_per_chunk;
   o.latent = card.latent;
+  o.absent_points = card.absent_points;
   return o;
 }
 
@@ -119,7 +127,20 @@ class Generator {
     if (stats.dims() != D)
       throw shape_error("generate: the normalisation statistics have " + std::to_string(stats.dims()) +
                         " dimensions, the model " + std::to_string(D));
-    prev_ = generate_detail::initial_chunk(initial, stats, opt_.samples, D, opt_.frames_per_chunk);
+    for (std::size_t p : opt_.absent_points)
+      if (2 * p + 1 >= D)
+        throw value_error("generate: absent point " + std::to_string(p) + " is outside the model's " +
+                          std::to_string(D / 2) + " points");
+    if (opt_.absent_points.empty()) {
+      prev_ = generate_detail::initial_chunk(initial, stats, opt_.samples, D, opt_.frames_per_chunk);
+    } else {  // an initial pose may hold the absent points as missing (NaN), as generation writes them
+      Tensor<T> held = initial;
+      if (held.dimension() > 0 && held.shape().back() == D)
+        for (std::size_t r = 0; r < held.size() / D; ++r)
+          for (std::size_t p : opt_.absent_points) held.data()[r * D + 2 * p] = held.data()[r * D + 2 * p + 1] = T(0);
+      prev_ = generate_detail::initial_chunk(held, stats, opt_.samples, D, opt_.frames_per_chunk);
+      hold_absent_at_mean(prev_);
+    }
   }
 
   [[nodiscard]] std::size_t chunks_done() const { return done_; }
@@ -133,6 +154,7 @@ class Generator {
     Tensor<T> motion;
     net_->predict(w_, mode, prev_, audio, opt_.frames_per_chunk, rng_, motion, ws_, opt_.latent);
     prev_ = motion;
+    hold_absent_at_mean(prev_);
     ++done_;
     const std::size_t B = opt_.samples, L = opt_.frames_per_chunk;
     Tensor<T> out = Tensor<T>::from_shape({B, L, D});
@@ -142,10 +164,21 @@ class Generator {
         const T* src = motion.data() + (b * D + d) * L;
         for (std::size_t t = 0; t < L; ++t) out.data()[(b * L + t) * D + d] = src[t] * sd + m;
       }
+    for (std::size_t p : opt_.absent_points)
+      for (std::size_t r = 0; r < B * L; ++r)
+        out.data()[r * D + 2 * p] = out.data()[r * D + 2 * p + 1] = std::numeric_limits<T>::quiet_NaN();
     return out;
   }
 
  private:
+  /// The absent points of a normalised chunk (B, D, T) at normalised 0, as the training windows hold them.
+  void hold_absent_at_mean(Tensor<T>& chunk) const {
+    const std::size_t B = chunk.shape()[0], L = chunk.shape()[2];
+    for (std::size_t p : opt_.absent_points)
+      for (std::size_t b = 0; b < B; ++b)
+        for (std::size_t d : {2 * p, 2 * p + 1}) std::fill_n(chunk.data() + (b * D + d) * L, L, T(0));
+  }
+
   const Net* net_;
   Weights<T> w_;
   const motion::NormStats<T>* stats_;

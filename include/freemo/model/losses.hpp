@@ -9,6 +9,10 @@
 //   L_reg   MSE(f_dec(h_dec_recon(e_{i-1})), M_{i-1}) + MSE(f_dec(h_dec_recon(e_i)), M_i) (eq. 8), both modes
 //   L_vel   MSE of the first `velocity_length` velocities v_t = x_t - x_{t-1}, x_{-1} = last frame of M_{i-1}
 //
+// Missing points (confidence 0) are left out of the trans-mode L_rec by its confidence mask, as in the official code;
+// LossOptions::mask_missing leaves them out of every term that compares with the ground truth (present_mask), and a
+// batch without them gets exactly the official terms either way.
+//
 // Every weight is a `LossWeight`: constant, or annealed as the official code does,
 // w(step) = weight - (weight - start) * decay^step (step = global iteration counter, from 1).
 // Defaults (`paper_loss_options`): the paper-era values of the Oct-2021 argument list, the one of the paper model:
@@ -22,6 +26,7 @@
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
+#include <optional>
 #include <string>
 
 #include "freemo/core/error.hpp"
@@ -60,6 +65,11 @@ struct LossOptions {
   LossWeight velocity{5.0, true, 1e-5, 0.99995};   ///< velocity loss
   std::size_t velocity_length = 8;
   double confidence_threshold = 0.01;              ///< L_rec mask in trans windows
+  /// Also leave missing points (confidence 0) out of L_rec in zero windows, L_r, L_reg and the velocity loss
+  /// (present_mask). Off: the official terms, where only the trans-mode L_rec is masked; a missing point then enters
+  /// the other terms at the value the dataset gives it (the mean, motion/dataset.hpp), so they train the model to
+  /// keep it there.
+  bool mask_missing = false;
 
   void validate() const {
     auto bad = [](const LossWeight& w) {
@@ -136,38 +146,67 @@ T zero_latent_loss(const Tensor<T>& mu, const Tensor<T>& logvar, ZeroLatentLoss 
   return static_cast<T>(nm + nl);
 }
 
-/// L_r target: M - mean_t M for motion (B, P, T).
+/// L_r target: M - mean_t M for motion (B, P, T). With `present` (same shape, 1 where the value is present, 0 where
+/// its point is missing), the mean of each row is taken over its present values only.
 template <class T>
-Tensor<T> temporally_centred(const Tensor<T>& motion) {
+Tensor<T> temporally_centred(const Tensor<T>& motion, const Tensor<T>* present = nullptr) {
   Tensor<T> out = motion;
   const std::size_t L = motion.shape()[2];
   auto M = as_matrix(out);  // rows (b, p), columns t
-  for (Eigen::Index r = 0; r < M.rows(); ++r) M.row(r).array() -= M.row(r).sum() / static_cast<T>(L);
+  if (!present) {
+    for (Eigen::Index r = 0; r < M.rows(); ++r) M.row(r).array() -= M.row(r).sum() / static_cast<T>(L);
+    return out;
+  }
+  require_same_shape("temporally_centred", "present", *present, "motion", motion);
+  const auto K = as_matrix(*present);
+  for (Eigen::Index r = 0; r < M.rows(); ++r) {
+    const T n = K.row(r).sum();
+    if (n > T(0)) M.row(r).array() -= (M.row(r).array() * K.row(r).array()).sum() / n;
+  }
   return out;
 }
 
 /// Velocity loss: MSE between the first `length` velocities of pred and target (B, P, T), x_{-1} = `previous`'s last
-/// frame for both. Gradient w.r.t. pred written to *g_pred.
+/// frame for both. Gradient w.r.t. pred written to *g_pred. With `present` / `previous_present` (the shapes of target
+/// and previous, 1 where the value is present, 0 where its point is missing), a velocity whose target needs a
+/// missing value is left out of the mean.
 template <class T>
 T velocity_loss(const Tensor<T>& pred, const Tensor<T>& target, const Tensor<T>& previous, std::size_t length,
-                nn::out_t<T>* g_pred) {
+                nn::out_t<T>* g_pred, const Tensor<T>* present = nullptr,
+                const Tensor<T>* previous_present = nullptr) {
   require_same_shape("velocity_loss", "pred", pred, "target", target);
   if (pred.dimension() != 3) require_shape("velocity_loss", "pred", pred, {0, 0, 0});
   const std::size_t B = pred.shape()[0], P = pred.shape()[1], L = pred.shape()[2];
   if (previous.dimension() != 3 || previous.shape()[0] != B || previous.shape()[1] != P || previous.shape()[2] == 0)
     require_shape("velocity_loss", "previous chunk", previous, {B, P, 1});
   const std::size_t K = std::min(length, L), Lp = previous.shape()[2];
-  const double n = static_cast<double>(B * P * K);
+  if (present) require_same_shape("velocity_loss", "present", *present, "target", target);
+  if (previous_present) require_same_shape("velocity_loss", "previous_present", *previous_present, "previous", previous);
+  // kept(r, k): the target's velocity k of row r uses present values only.
+  auto kept = [&](std::size_t r, std::size_t k) {
+    if (present && (present->data()[r * L + k] == T(0) || (k && present->data()[r * L + k - 1] == T(0))))
+      return false;
+    return !(k == 0 && previous_present && previous_present->data()[r * Lp + Lp - 1] == T(0));
+  };
+  std::size_t count = B * P * K;
+  if (present || previous_present) {
+    count = 0;
+    for (std::size_t r = 0; r < B * P; ++r)
+      for (std::size_t k = 0; k < K; ++k) count += kept(r, k) ? 1 : 0;
+  }
+  const double n = static_cast<double>(count);
   if (g_pred) {
     ensure_shape_like(*g_pred, pred);
     g_pred->fill(T(0));
   }
+  if (count == 0) return T(0);
   double s = 0;
   for (std::size_t r = 0; r < B * P; ++r) {
     const T* p = pred.data() + r * L;
     const T* t = target.data() + r * L;
     const T last = previous.data()[r * Lp + Lp - 1];
     for (std::size_t k = 0; k < K; ++k) {
+      if ((present || previous_present) && !kept(r, k)) continue;
       const T vp = p[k] - (k ? p[k - 1] : last);
       const T vt = t[k] - (k ? t[k - 1] : last);
       const double d = static_cast<double>(vp - vt);
@@ -180,6 +219,23 @@ T velocity_loss(const Tensor<T>& pred, const Tensor<T>& target, const Tensor<T>&
     }
   }
   return static_cast<T>(s / n);
+}
+
+/// The mask of the values that are present (confidence > 0) in a window's motion `like` (B, P, T), or nullopt when
+/// every value is (or `confidence` is empty), so that a batch without missing points takes exactly the unmasked
+/// official losses. With LossOptions::mask_missing, missing points (confidence 0: a point the source cannot fill,
+/// such as the face of a capture skeleton) are left out of every loss term that compares with the ground truth; the
+/// official code masks only the trans-mode L_rec, by confidence_mask below.
+template <class T>
+std::optional<Tensor<T>> present_mask(const Tensor<T>& confidence, const Tensor<T>& like) {
+  if (confidence.dimension() == 0 || confidence.size() == 0) return std::nullopt;
+  require_same_shape("present_mask", "confidence", confidence, "motion", like);
+  bool any_missing = false;
+  for (std::size_t i = 0; i < confidence.size() && !any_missing; ++i) any_missing = !(confidence.data()[i] > T(0));
+  if (!any_missing) return std::nullopt;
+  Tensor<T> m = Tensor<T>::from_shape(shape_of(like));
+  for (std::size_t i = 0; i < m.size(); ++i) m.data()[i] = confidence.data()[i] > T(0) ? T(1) : T(0);
+  return m;
 }
 
 /// The L_rec mask of a trans window: 1 where confidence >= threshold, else 0. Empty confidence: all ones.

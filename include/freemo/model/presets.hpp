@@ -31,7 +31,8 @@ using PaperFreeMo = PaperLikeFreeMo<108, 1024, 512, 512, 512, 1024, 13, 64, 128,
 template <class T = float>
 using SmallFreeMo = PaperLikeFreeMo<108, 256, 128, 128, 128, 256, 13, 32, 64, 128, 128, 64, 25, T>;
 
-/// The parameter count of the official paper module (reference notes, sec. 3 (A)).
+/// The parameter count of the official paper module (TheTempAccount/Co-Speech-Motion-Generation, Oct-2021 release
+/// 5641b54: nets/Core.py with the arguments of its README, `--audio_decoding --normalization --noise_size 512`).
 inline constexpr std::size_t paper_parameter_count = 21790424;
 
 }  // namespace freemo::model

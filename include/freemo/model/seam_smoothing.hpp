@@ -1,13 +1,16 @@
-// Seam smoothing of generated motion, as the official code does before drawing (visualise/draw_utils.py `smooth`;
-// reference §6). FreeMo concatenates its 1 s chunks without overlap or blending, so the first frame of a chunk can
-// jump away from the last frame of the one before. The official rule: for every frame t in [10, frames - 3) whose
+// Seam smoothing of generated motion, as the official code does before drawing
+// (TheTempAccount/Co-Speech-Motion-Generation b721f97, src/visualise/draw_utils.py `smooth`). FreeMo concatenates
+// its 1 s chunks without overlap or blending, so the first frame of a chunk can jump away from the last frame of the
+// one before. The official rule: for every frame t in [10, frames - 3) whose
 // offset t mod 25 is one of {22, 23, 24, 0, 1, 2, 3} (the three frames before a seam and the four from it on),
 // frame t := the mean of frames t-3 .. t+3, in increasing t and in place, so the frames before t in the window are
 // the already-smoothed ones (the official loop assigns into the array it reads from).
 //
 // Generalised by SeamSmoothingOptions: chunk (25), radius (3: the window is t-radius .. t+radius and the offsets
 // are chunk-radius .. chunk-1 and 0 .. radius) and begin (10). A motion with constant velocity is left unchanged
-// (the mean of a straight line around t is its value at t). The means are taken in double precision.
+// (the mean of a straight line around t is its value at t). The means are taken in double precision. A missing value
+// (NaN, as generation writes the points a model never saw) stays missing and makes the frames averaged over it
+// missing.
 //
 // Generation itself (generate.hpp) stays the official concatenation; this is a post-process for what is shown or
 // measured, offline (it needs `radius` frames past a seam).
@@ -50,8 +53,8 @@ void smooth_seams(Tensor<T>& motion, const SeamSmoothingOptions& opt = {}) {
   if (motion.dimension() != 2 && motion.dimension() != 3)
     throw shape_error("smooth_seams: motion has shape " + shape_string(motion.shape()) +
                       "; expected (frames, D) or (samples, frames, D)");
-  for (auto v : motion)
-    if (!std::isfinite(static_cast<double>(v))) throw value_error("smooth_seams: the motion holds a NaN or infinity");
+  for (auto v : motion)  // NaN marks a missing point (generate.hpp: absent points) and stays NaN
+    if (std::isinf(static_cast<double>(v))) throw value_error("smooth_seams: the motion holds an infinity");
   const bool batched = motion.dimension() == 3;
   const std::size_t S = batched ? motion.shape()[0] : 1, F = motion.shape()[batched ? 1 : 0],
                     D = motion.shape()[batched ? 2 : 1];

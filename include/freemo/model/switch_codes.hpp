@@ -1,6 +1,7 @@
 // Switch codes c_i (FreeMo paper sec. 3.1: c_i = 1 asks for a pose-mode transition in chunk i, 0 keeps the mode):
 // what every switch detector shares. One code per 1 s chunk of speech (25 motion frames at 25 fps; official code
-// src/nets/utils.py `parse_audio` and freeMo_dev.py `infer_on_audio`, freemo-official-code.md sec. 5-6).
+// TheTempAccount/Co-Speech-Motion-Generation b721f97, src/nets/utils.py `parse_audio` and src/nets/freeMo_dev.py
+// `infer_on_audio`).
 //
 //   chunks_for_duration(d)   the number of chunks of a recording of d seconds: ceil(d) (a last partial second is
 //                            a chunk of its own; the official inference loop generates n_steps = ceil(maxTime)

@@ -1,5 +1,6 @@
-// KeywordSwitch: FreeMo's inference switch rule from forced-aligned words (official code src/nets/utils.py
-// `parse_audio`, identical in the Oct-2021 release; freemo-official-code.md sec. 5).
+// KeywordSwitch: FreeMo's inference switch rule from forced-aligned words (official code
+// TheTempAccount/Co-Speech-Motion-Generation b721f97, src/nets/utils.py `parse_audio`, identical in the Oct-2021
+// release 5641b54).
 //
 // Rule, exactly as the official code: n = ceil(maxTime of the TextGrid) chunks; for every interval of the word tier
 // whose text is one of the official words below, s = np.round(start), e = np.round(end) (round half to even);

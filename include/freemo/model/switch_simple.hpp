@@ -1,7 +1,7 @@
 // Switch detectors that need no speech: given codes, a constant, or random codes.
 //
 //   ManualSwitch("0110")   codes given by hand, one character per chunk (the official code's switch string
-//                          `code`, freemo-official-code.md sec. 6); asking for another number of chunks is a
+//                          `code`, src/nets/freeMo_dev.py `infer_on_audio`); asking for another number of chunks is a
 //                          value_error, since the codes then would not say which chunk they belong to.
 //   ConstantSwitch(c)      every chunk c: all 0 (one pose mode throughout) or all 1 (a transition in every chunk),
 //                          the codes the official author allows without a TextGrid (official issue #5).

@@ -1,7 +1,7 @@
-// Training FreeMo (paper sec. 3.4; official trainer/Trainer.py and HEAD freeMo_dev.py L692-832, reference §4): each
-// step takes a batch of c = 1 windows and a batch of c = 0 windows from the official balanced sampling
-// (motion::plan_epoch), adds the two objectives, clips the gradient norm (5) and takes one Adam step (lr 1e-4,
-// paper-era decay x0.95 every 10k steps).
+// Training FreeMo (paper sec. 3.4; official TheTempAccount/Co-Speech-Motion-Generation b721f97, src/trainer/Trainer.py
+// and src/nets/freeMo_dev.py L692-832): each step takes a batch of c = 1 windows and a batch of c = 0 windows from
+// the official balanced sampling (motion::plan_epoch), adds the two objectives, clips the gradient norm (5) and takes
+// one Adam step (lr 1e-4, paper-era decay x0.95 every 10k steps).
 //
 // Threads: each mode's batch is cut into `shards` row ranges (default: ceil(threads / 2), so one and two threads run
 // the same shards). The shards of both modes' batches run in parallel (two threads: the c = 1 batch on one, the
@@ -361,6 +361,7 @@ class Trainer {
     whole.history = batch.pre_poses;
     whole.future = batch.poses;
     whole.confidence = batch.conf;
+    whole.history_confidence = batch.pre_conf;
     whole.audio = batch.audio;
     whole.noise = Tensor<T>();
     whole.latent = opt_.latent;
@@ -379,6 +380,7 @@ class Trainer {
       w.history = train_detail::rows(whole.history, a, b);
       w.future = train_detail::rows(whole.future, a, b);
       w.confidence = train_detail::rows(whole.confidence, a, b);
+      w.history_confidence = train_detail::rows(whole.history_confidence, a, b);
       w.audio = train_detail::rows(whole.audio, a, b);
       w.noise = train_detail::rows(whole.noise, a, b);
       w.latent = whole.latent;

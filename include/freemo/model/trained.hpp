@@ -5,10 +5,13 @@
 //
 // Metadata keys: "freemo.preset" (small | paper | a user's name), "freemo.features" (an audio::MfccOptions preset
 // name), "freemo.fps", "freemo.frames_per_chunk", "freemo.latent" = "off" for a model trained without its VAE
-// (TrainOptions::latent; absent: on), plus whatever the caller adds (the training command, say).
+// (TrainOptions::latent; absent: on), "freemo.absent_points" = the comma-separated indices of the points missing in
+// every training frame (motion::absent_points; absent: none), plus whatever the caller adds (the training command,
+// say).
 // Extra tensors: "norm_stats.*" (motion::NormStats), "freemo.mean_pose" (D,) in localised units.
 #pragma once
 
+#include <algorithm>
 #include <filesystem>
 #include <map>
 #include <string>
@@ -33,6 +36,9 @@ struct ModelCard {
   motion::NormStats<T> stats;        ///< z-score statistics of the training data
   Tensor<T> mean_pose;               ///< (D,) mean training frame in localised units (the default initial pose)
   bool latent = true;                ///< false: trained without its VAE, so generation keeps z = 0 (GenerateOptions)
+  /// Points (indices into the D / 2 points, ascending) missing in every training frame, such as the eyes and ears of
+  /// a capture skeleton: generation writes them as missing (GenerateOptions::absent_points).
+  std::vector<std::size_t> absent_points;
   std::map<std::string, std::string> metadata;  ///< everything in the file's metadata
 
   [[nodiscard]] audio::MfccOptions feature_options() const { return audio::MfccOptions::preset(features); }
@@ -62,6 +68,18 @@ io::Checkpoint make_trained_checkpoint(const Parameters<Net>& model, const Model
     meta.erase("freemo.latent");
   else
     meta["freemo.latent"] = "off";
+  if (card.absent_points.empty()) {
+    meta.erase("freemo.absent_points");
+  } else {
+    std::string list;
+    for (std::size_t p : card.absent_points) {
+      if (2 * p + 1 >= Net::pose_dim)
+        throw value_error("trained checkpoint: absent point " + std::to_string(p) + " is outside the model's " +
+                          std::to_string(Net::pose_dim / 2) + " points");
+      list += (list.empty() ? "" : ",") + std::to_string(p);
+    }
+    meta["freemo.absent_points"] = list;
+  }
   std::vector<io::StoredTensor> extra = card.stats.to_stored_tensors();
   extra.push_back(io::StoredTensor::from("freemo.mean_pose", io::TensorKind::extra, Shape{Net::pose_dim},
                                          std::span<const T>(card.mean_pose.data(), card.mean_pose.size())));
@@ -105,6 +123,21 @@ ModelCard<T> model_card(const io::Checkpoint& ckpt, std::string_view source = "c
       throw format_error(where + ": bad 'freemo.latent' in metadata ('" + it->second + "'; on or off)");
     c.latent = it->second == "on";
   }
+  if (auto it = ckpt.metadata.find("freemo.absent_points"); it != ckpt.metadata.end()) {
+    const std::string& list = it->second;
+    std::size_t pos = 0;
+    while (pos <= list.size()) {
+      const std::size_t comma = std::min(list.find(',', pos), list.size());
+      const std::string item = list.substr(pos, comma - pos);
+      const bool digits = !item.empty() && item.size() < 10 &&
+                          std::all_of(item.begin(), item.end(), [](char ch) { return ch >= '0' && ch <= '9'; });
+      if (!digits || (!c.absent_points.empty() && std::stoul(item) <= c.absent_points.back()))
+        throw format_error(where + ": bad 'freemo.absent_points' in metadata ('" + list +
+                           "'; ascending point indices separated by commas)");
+      c.absent_points.push_back(std::stoul(item));
+      pos = comma + 1;
+    }
+  }
   c.stats = motion::norm_stats_from_checkpoint<T>(ckpt, "norm_stats.", where);
   const io::StoredTensor* mp = nullptr;
   for (const auto& t : ckpt.tensors)
@@ -116,6 +149,9 @@ ModelCard<T> model_card(const io::Checkpoint& ckpt, std::string_view source = "c
   mp->copy_to(std::span<T>(c.mean_pose.data(), c.mean_pose.size()));
   if (c.mean_pose.size() != c.stats.dims())
     throw format_error(where + ": the mean pose and the statistics have different sizes");
+  if (!c.absent_points.empty() && 2 * c.absent_points.back() + 1 >= c.stats.dims())
+    throw format_error(where + ": 'freemo.absent_points' names point " + std::to_string(c.absent_points.back()) +
+                       ", the model has " + std::to_string(c.stats.dims() / 2));
   return c;
 }
 

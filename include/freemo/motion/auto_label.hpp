@@ -3,7 +3,7 @@
 //
 // Official code: TheTempAccount/Co-Speech-Motion-Generation b721f97, src/data_utils/checker.py `auto_label` and its
 // cues finger_distance / finger_angle / finger_offset / finger_position / finger_velocity, thresholds from
-// src/data_utils/consts.py `checker_stats` (reference §5). The window is in localised units (neck-centred, divided by
+// src/data_utils/consts.py `checker_stats`. The window is in localised units (neck-centred, divided by
 // the neck-nose distance; NOT z-scored), FreeMo's 54-point layout, frames (2T, 108) interleaved x, y; T = 25 there.
 // "his" = the last 10 frames of M_{i-1} (frames 15-24), "fut" = the last 10 of M_i (40-49); L = left-hand points
 // 12-32, R = right-hand points 33-53, paired by index k = 0..20.

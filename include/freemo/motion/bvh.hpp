@@ -22,7 +22,8 @@
 // child's hold its position minus its parent's (the translation from the parent); OFFSETs are those values in frame
 // 0. Reading the file back with the rules above gives exactly the written positions (to the printed precision:
 // 9 significant digits for float, 17 for double). Nodes are written depth-first from each root in index order
-// (several roots give several ROOT blocks), leaves as JOINTs without an End Site; confidences are not stored.
+// (several roots give several ROOT blocks), leaves as JOINTs without an End Site; confidences are not stored, so a
+// motion with a missing point (confidence 0) is refused.
 #pragma once
 
 #include <array>
@@ -370,6 +371,11 @@ std::string bvh_text(const Motion<T>& m) {
     throw value_error("BVH export needs a 3D motion; skeleton '" + m.skeleton.name + "' has " +
                       std::to_string(m.dims()) + " dimensions");
   if (m.points() == 0) throw value_error("BVH export: the skeleton has no points");
+  for (std::size_t k = 0; k < m.confidence.size(); ++k)  // BVH has no way to say a point is missing
+    if (!(m.confidence.data()[k] > T(0)))
+      throw value_error("BVH export: point '" + m.skeleton.joints[k % m.points()] + "' is missing in frame " +
+                        std::to_string(k / m.points()) + " and BVH cannot mark a missing point (write .npy, .csv "
+                        "or .json, or leave the point out with --joints)");
   const std::size_t n = m.points();
   std::vector<std::vector<std::size_t>> children(n);
   std::vector<std::size_t> roots;

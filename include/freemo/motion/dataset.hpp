@@ -12,20 +12,29 @@
 // Instead of a file, a folder of pairs matched by stem can be given (`talk1.wav` + `talk1.npy`, or + a folder
 // `talk1/` of OpenPose frames); an unpaired or ambiguous stem is a format_error naming the folder.
 //
-// Windows (official src/data_utils/dataloader_torch.py PoseDataset, reference §1 "Chunks / samples"): a clip of N
+// Windows (official TheTempAccount/Co-Speech-Motion-Generation b721f97, src/data_utils/dataloader_torch.py
+// PoseDataset): a clip of N
 // frames (localised, 25 fps) gives windows at start s = 0, stride, 2·stride, ... with s < N - 2T - 1 (the official
 // range, stride 1: index in [0, N - 2T - 1)); DatasetOptions::official_range = false allows s <= N - 2T. A window is
 // (M_{i-1}, M_i) = frames [s, s+T) and [s+T, s+2T), T = 25; its label is auto_label on the 2T localised frames
 // (1 pose mode, 0 rhythm mode, -1 not used for training). Its audio chunk S_i is the features of M_i's motion frames
-// [s+T, s+2T) (official: mfcc[index+25 : index+50], padded by numpy 'reflect' when the features run out, reference
-// §2); a window with no feature row at all is dropped (counted in Dataset::dropped_windows()).
+// [s+T, s+2T) (official: mfcc[index+25 : index+50] of src/data_utils/utils.py `get_mfcc_psf`, padded by numpy
+// 'reflect' when the features run out); a window with no feature row at all is dropped (counted in
+// Dataset::dropped_windows()).
 //
 // Normalisation (normalize.hpp): each clip is localised with its own scale (DatasetOptions::localize; off for files
 // that are already localised, like the official *_initial.npy); the z-score statistics are fitted on every frame of the
 // training clips (the official complete_data of the training loader) or given (DatasetOptions::stats, e.g. from a
 // checkpoint), and applied when a batch is filled.
 //
-// Batch layout (FreeMo, channel-first like PyTorch's Conv1d; reference §1 "Tensors are (C=108, T=25)"), B windows:
+// Missing points (confidence 0: an undetected OpenPose point, a face point a capture skeleton lacks) stay missing:
+// localisation needs the neck in every frame and the nose in some (normalize.hpp localize, an error naming the file
+// and frame otherwise) and places a missing point at the neck; the statistics leave missing values out; a batch
+// holds them as 0 (the mean) with confidence 0, and the model's losses leave them out (model/losses.hpp
+// present_mask). absent_points() lists the points missing in every training frame, which a trained model records.
+//
+// Batch layout (FreeMo, channel-first like PyTorch's Conv1d, as the official PoseDataset's (C=108, T=25) tensors),
+// B windows:
 //   pre_poses, poses      (B, D, T)  normalised M_{i-1}, M_i (D = 108)
 //   pre_conf, conf        (B, D, T)  OpenPose confidences of M_{i-1}, M_i, each point's value for its x and y (1 for
 //                                    sources without confidences); the pose-mode reconstruction loss masks conf < 0.01
@@ -35,7 +44,7 @@
 //   labels                (B,)       the windows' labels
 // EpochPlan reproduces the official sampling: the c = 1 and c = 0 windows of a split are shuffled separately (seeded),
 // each cut into batches of B with the remainder dropped, and zipped: min(#trans, #zero) / B steps, step k using the
-// k-th batch of each (official: two DataLoaders, batch 64, shuffle, drop_last, zipped; reference §1).
+// k-th batch of each (official: two DataLoaders over PoseDataset, batch 64, shuffle, drop_last, zipped).
 //
 // Threads: a loaded Dataset is const; fill() writes only into the caller's Batch, so several threads can fill
 // batches at once.
@@ -456,16 +465,19 @@ Clip<T> load_clip(const std::filesystem::path& audio_path, const std::filesystem
                          " motions; a clip needs exactly one");
     Motion<T> m = dataset_detail::to_freemo54(std::move(set[0]), "motion file '" + motion_path.string() + "'");
     if (std::abs(m.fps - options.fps) > 1e-9) m = resample(m, options.fps);
-    const Tensor<T> raw = pose_frames(m);
+    const std::size_t n = m.frames(), p = m.points();
     if (options.localize) {
-      Localized<T> l = localize(m);
+      Localized<T> l = localize(m, "motion file '" + motion_path.string() + "'");
       c.frames = std::move(l.frames);
       c.scale = static_cast<double>(l.scale);
     } else {
+      Tensor<T> raw = pose_frames(m);
+      for (std::size_t t = 0; t < n; ++t)  // a missing point at (0, 0), as localize places it
+        for (std::size_t j = 0; j < p; ++j)
+          if (!(m.conf(t, j) > T(0))) raw(t, 2 * j) = raw(t, 2 * j + 1) = T(0);
       norm_detail::require_finite("motion file '" + motion_path.string() + "'", raw);
-      c.frames = raw;
+      c.frames = std::move(raw);
     }
-    const std::size_t n = m.frames(), p = m.points();
     c.confidence = Tensor<T>::from_shape({n, 2 * p});
     for (std::size_t t = 0; t < n; ++t)
       for (std::size_t j = 0; j < p; ++j) c.confidence(t, 2 * j) = c.confidence(t, 2 * j + 1) = m.conf(t, j);
@@ -538,12 +550,16 @@ class Dataset {
       d.stats_.mean = xt::cast<T>(options.stats->mean);
       d.stats_.stddev = xt::cast<T>(options.stats->stddev);
     } else {
-      std::vector<Tensor<T>> train;
+      std::vector<Tensor<T>> train, train_conf;
       for (const auto& c : d.clips_)
-        if (c.split == Split::train) train.push_back(c.frames);
+        if (c.split == Split::train) {
+          train.push_back(c.frames);
+          train_conf.push_back(c.confidence);
+        }
       if (train.empty())
         throw value_error("Dataset: no training clip to fit the normalisation statistics on (give options.stats)");
-      d.stats_ = fit_norm_stats(std::span<const Tensor<T>>(train), options.norm);
+      d.stats_ = fit_norm_stats(std::span<const Tensor<T>>(train), options.norm,
+                                std::span<const Tensor<T>>(train_conf));
     }
     // Windows and labels.
     const std::size_t half = options.window;
@@ -616,10 +632,11 @@ class Dataset {
         T* rt = batch.rhythm_target.data() + (k * d + j) * t;
         double sum = 0;
         for (std::size_t f = 0; f < t; ++f) {
-          pre[f] = (clip.frames(s + f, j) - m) / sd;
-          cur[f] = (clip.frames(s + t + f, j) - m) / sd;
           pc[f] = clip.confidence(s + f, j);
           cc[f] = clip.confidence(s + t + f, j);
+          // A missing point enters the network at the mean (normalised 0); the losses leave it out.
+          pre[f] = pc[f] > T(0) ? (clip.frames(s + f, j) - m) / sd : T(0);
+          cur[f] = cc[f] > T(0) ? (clip.frames(s + t + f, j) - m) / sd : T(0);
           sum += static_cast<double>(cur[f]);
         }
         const T mean = static_cast<T>(sum / static_cast<double>(t));
@@ -661,22 +678,48 @@ void shuffle(std::vector<V>& v, Rng& rng) {
 }
 
 /// The mean frame (D,) over every frame of the clips of `split`, in their localised units (FreeMo's default initial
-/// pose for generation: the training mean pose). value_error when the split has no frame.
+/// pose for generation: the training mean pose); each value is the mean over the frames where its point is present
+/// (0 for a point missing in every frame). value_error when the split has no frame.
 template <class T>
 Tensor<T> mean_frame(const Dataset<T>& data, Split split = Split::train) {
   const std::size_t D = data.dims();
-  std::vector<double> sum(D, 0.0);
+  std::vector<double> sum(D, 0.0), count(D, 0.0);
   double frames = 0;
   for (const auto& c : data.clips()) {
     if (c.split != split) continue;
     for (std::size_t f = 0; f < c.frames.shape()[0]; ++f)
-      for (std::size_t d = 0; d < D; ++d) sum[d] += c.frames(f, d);
+      for (std::size_t d = 0; d < D; ++d)
+        if (c.confidence(f, d) > T(0)) {
+          sum[d] += c.frames(f, d);
+          count[d] += 1;
+        }
     frames += static_cast<double>(c.frames.shape()[0]);
   }
   if (frames == 0) throw value_error(std::string("mean_frame: the ") + split_name(split) + " split has no frame");
   Tensor<T> m = Tensor<T>::from_shape({D});
-  for (std::size_t d = 0; d < D; ++d) m(d) = static_cast<T>(sum[d] / frames);
+  for (std::size_t d = 0; d < D; ++d) m(d) = count[d] > 0 ? static_cast<T>(sum[d] / count[d]) : T(0);
   return m;
+}
+
+/// The points (indices into the layout, ascending) that are missing in every frame of every clip of `split`: what a
+/// model trained on it never saw, so generation marks them missing too (ModelCard::absent_points). Empty when the
+/// split has no clip.
+template <class T>
+std::vector<std::size_t> absent_points(const Dataset<T>& data, Split split = Split::train) {
+  const std::size_t P = data.dims() / 2;
+  std::vector<bool> seen(P, false);
+  bool any = false;
+  for (const auto& c : data.clips()) {
+    if (c.split != split) continue;
+    any = true;
+    for (std::size_t f = 0; f < c.frames.shape()[0]; ++f)
+      for (std::size_t p = 0; p < P; ++p) seen[p] = seen[p] || c.confidence(f, 2 * p) > T(0);
+  }
+  std::vector<std::size_t> out;
+  if (!any) return out;
+  for (std::size_t p = 0; p < P; ++p)
+    if (!seen[p]) out.push_back(p);
+  return out;
 }
 
 /// One epoch of the official balanced sampling (see the top of this header).

@@ -1,10 +1,11 @@
 // Motions as JSON in the official FreeMo layout: [samples][frames][P·D], each frame interleaved x0, y0, x1, y1, ...
-// (the official inference writes its (64, 25·n, 108) output this way: src/nets/freeMo_dev.py infer_on_audio,
-// 2021 generate_on_audio.py; ../reference/freemo-official-code.md §6). Reading also accepts [frames][P·D] as one
-// sample. The layout holds neither frame rate nor confidences: the caller gives the rate (FreeMo: 25 fps),
-// confidences are 1. Writing stores the positions only (confidences are lost, as in the official files; a missing
-// point keeps the position it has, usually 0); reading also accepts null for a coordinate and then marks that point
-// missing (confidence 0, position 0).
+// (the official inference writes its (64, 25·n, 108) output this way: TheTempAccount/Co-Speech-Motion-Generation
+// b721f97 src/nets/freeMo_dev.py `infer_on_audio`, and generate_on_audio.py of the Oct-2021 release 5641b54).
+// Reading also accepts [frames][P·D] as one sample. The layout holds neither frame rate nor confidences: the caller
+// gives the rate (FreeMo: 25 fps), confidences are 1. Writing stores the positions only (a present point's
+// confidence is lost, as in the official files) and writes a missing point (confidence 0) as null in every
+// coordinate; reading takes null for a coordinate as a missing point (confidence 0, position 0), so missing points
+// survive a round trip.
 #pragma once
 
 #include <cmath>
@@ -87,7 +88,7 @@ MotionSet<T> load_official_json(const std::filesystem::path& path, const Skeleto
   return parse_official_json<T>(io::read_file(path), skeleton, fps, path.string());
 }
 
-/// The official-layout JSON text of motions: [samples][frames][P·D], numbers only.
+/// The official-layout JSON text of motions: [samples][frames][P·D], numbers, and null for a missing point.
 template <class T>
 std::string official_json_text(const MotionSet<T>& set) {
   nlohmann::json j = nlohmann::json::array();
@@ -97,7 +98,12 @@ std::string official_json_text(const MotionSet<T>& set) {
     for (std::size_t f = 0; f < m.frames(); ++f) {
       nlohmann::json row = nlohmann::json::array();
       for (std::size_t p = 0; p < m.points(); ++p)
-        for (std::size_t a = 0; a < m.dims(); ++a) row.push_back(static_cast<double>(m.at(f, p, a)));
+        for (std::size_t a = 0; a < m.dims(); ++a) {
+          if (m.conf(f, p) > T(0))
+            row.push_back(static_cast<double>(m.at(f, p, a)));
+          else
+            row.push_back(nullptr);
+        }
       frames.push_back(std::move(row));
     }
     j.push_back(std::move(frames));

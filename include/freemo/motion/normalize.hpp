@@ -3,7 +3,7 @@
 // tensors, or the official norm_stats.npy) and applied and undone exactly.
 //
 // Official code (TheTempAccount/Co-Speech-Motion-Generation b721f97, src/data_utils/dataloader_torch.py,
-// PoseDataset._load_them_all and MultiVidData._normalization_stats; reference §1):
+// PoseDataset._load_them_all and MultiVidData._normalization_stats):
 //   localisation, per clip:  scale = mean over frames of |neck_y - nose_y| (pixels; OpenPose Neck and Nose, points 1
 //                            and 0 of the 54-point layout); for every frame: p = (p - neck_of_that_frame) / scale, the
 //                            same scale for x and y. So the neck is exactly (0, 0) and the unit is the neck-nose
@@ -14,8 +14,8 @@
 //   In both, a std of exactly 0 becomes 1e-9. normalised = (p - mean) / std; undone as n * std + mean.
 //
 // Layout: frames are (N, D) time-major with D = 2 * points, interleaved x0, y0, x1, y1, ... (D = 108 for FreeMo's 54
-// points). Network tensors are channel-first (B, D, T) (reference §1, "Tensors are (C=108, T=25)"); the *_channels
-// functions apply the same statistics along axis 1 of (B, D, T) or axis 0 of (D, T).
+// points). Network tensors are channel-first (B, D, T) (as the official PoseDataset's (C=108, T=25) tensors); the
+// *_channels functions apply the same statistics along axis 1 of (B, D, T) or axis 0 of (D, T).
 //
 // Files: norm_stats.npy is the official array np.save((mean, std)) with mean and std of shape (1, 1, D), i.e. one
 // float64 array of shape (2, 1, 1, D); (2, D) and (2, 1, D) are read too. Checkpoint tensors (freemo::io) are
@@ -154,13 +154,58 @@ Tensor<T> pose_frames(const Motion<T>& m) {
   return f;
 }
 
-/// Localises a 2D motion's frames with the clip's own scale (neck and nose found by name, "Neck" and "Nose").
+/// Localises a 2D motion with the clip's own scale, neck and nose found by name ("Neck", "Nose"), honouring its
+/// missing points (confidence 0):
+///   - the neck must be present in every frame (each frame is centred on its own neck); otherwise value_error naming
+///     `source` and the first frame without it;
+///   - the scale is the mean |neck_y - nose_y| over the frames whose nose is present; value_error naming `source`
+///     when the nose is missing in every frame (a capture skeleton has no nose joint: retarget it with
+///     bvh_to_freemo54(true), `freemo convert --approximate-nose`);
+///   - a missing point is placed at the neck, (0, 0), and keeps its confidence 0 in the motion: what it holds is
+///     never read by the dataset (normalize.hpp's fit_norm_stats with confidences, Dataset::fill) or the losses.
+/// With every point present this is exactly the official localisation (PoseDataset._load_them_all). The official
+/// code localises the (0, 0) that OpenPose writes for an undetected point like any other and averages the scale over
+/// every frame; here such points and frames are left out instead.
 template <class T>
-Localized<T> localize(const Motion<T>& m) {
+Localized<T> localize(const Motion<T>& m, std::string_view source = "motion") {
   LocalizeOptions opt;
   opt.neck = m.skeleton.index("Neck");
   opt.nose = m.skeleton.index("Nose");
-  return localize(pose_frames(m), opt);
+  const Tensor<T> raw = pose_frames(m);
+  const std::string who(source);
+  const std::size_t n = m.frames(), points = m.points();
+  if (n == 0) throw shape_error(who + ": the motion has no frames to localise");
+  norm_detail::Sum sum;
+  std::size_t with_nose = 0;
+  for (std::size_t t = 0; t < n; ++t) {
+    if (!(m.conf(t, opt.neck) > T(0))) {
+      std::size_t without = 0;
+      for (std::size_t u = 0; u < n; ++u) without += m.conf(u, opt.neck) > T(0) ? 0 : 1;
+      throw value_error(who + ": the Neck is missing in frame " + std::to_string(t) + " (" + std::to_string(without) +
+                        " of " + std::to_string(n) + " frames); localisation centres every frame on its neck, so "
+                        "fill or cut the frames without one");
+    }
+    if (!(m.conf(t, opt.nose) > T(0))) continue;
+    ++with_nose;
+    const T* f = raw.data() + t * 2 * points;
+    sum.add(std::abs(static_cast<double>(f[2 * opt.neck + 1]) - static_cast<double>(f[2 * opt.nose + 1])));
+  }
+  if (with_nose == 0)
+    throw value_error(who + ": the Nose is missing in every frame, and localisation divides by the neck-nose "
+                      "distance (a capture skeleton has no nose joint: convert it with --approximate-nose, "
+                      "motion::bvh_to_freemo54(true))");
+  const double scale = sum.value() / static_cast<double>(with_nose);
+  if (!(scale > 0) || !std::isfinite(scale))
+    throw value_error(who + ": the clip's mean |neck_y - nose_y| is " + norm_detail::num(scale) + " over " +
+                      std::to_string(with_nose) + " frames with a nose; it must be finite and positive");
+  Tensor<T> placed = raw;  // a missing point at its frame's neck: (0, 0) once localised, whatever it held
+  for (std::size_t t = 0; t < n; ++t)
+    for (std::size_t p = 0; p < points; ++p)
+      if (!(m.conf(t, p) > T(0))) {
+        placed(t, 2 * p) = raw(t, 2 * opt.neck);
+        placed(t, 2 * p + 1) = raw(t, 2 * opt.neck + 1);
+      }
+  return {localize(placed, static_cast<T>(scale), opt), static_cast<T>(scale)};
 }
 
 // ---- z-score statistics --------------------------------------------------------------------------------------------
@@ -300,9 +345,25 @@ struct NormStats {
 /// double), std == 0 replaced by 1e-9. A dimension that is constant gets a std of exactly 0 (so 1e-9) here; numpy's
 /// uncompensated mean can leave a rounding residue of about 1e-16 there instead (only the all-zero neck is constant
 /// in real data, and both give 1e-9 for it).
+///
+/// With `confidence` (one (N_c, D) tensor per clip, each value's confidence), values whose confidence is 0 (missing
+/// points) are left out of the sums; a dimension (per_dim) or axis (global_xy) with no value left gets mean 0 and
+/// std 1. With every confidence positive the result is the same as without them.
 template <class T>
-NormStats<T> fit_norm_stats(std::span<const Tensor<T>> clips, NormMethod method = NormMethod::global_xy) {
+NormStats<T> fit_norm_stats(std::span<const Tensor<T>> clips, NormMethod method = NormMethod::global_xy,
+                            std::span<const Tensor<T>> confidence = {}) {
   if (clips.empty()) throw value_error("fit_norm_stats: no clips");
+  if (!confidence.empty() && confidence.size() != clips.size())
+    throw shape_error("fit_norm_stats: " + std::to_string(confidence.size()) + " confidence tensors for " +
+                      std::to_string(clips.size()) + " clips");
+  for (std::size_t c = 0; c < confidence.size(); ++c)
+    if (confidence[c].shape() != clips[c].shape())
+      throw shape_error("fit_norm_stats: clip " + std::to_string(c) + " has shape " +
+                        shape_string(clips[c].shape()) + " but its confidence " +
+                        shape_string(confidence[c].shape()));
+  auto present = [&](std::size_t c, std::size_t k) {
+    return confidence.empty() || confidence[c].data()[k] > T(0);
+  };
   const std::size_t d = clips[0].dimension() == 2 ? clips[0].shape()[1] : 0;
   for (std::size_t c = 0; c < clips.size(); ++c) {
     norm_detail::require_frames("fit_norm_stats: clip " + std::to_string(c), clips[c]);
@@ -316,17 +377,19 @@ NormStats<T> fit_norm_stats(std::span<const Tensor<T>> clips, NormMethod method 
   auto group = [&](std::size_t i) { return method == NormMethod::per_dim ? i : i % 2; };
   std::vector<norm_detail::Sum> sum(groups), sq(groups);
   std::vector<double> count(groups, 0.0);
-  for (const auto& clip : clips)
-    for (std::size_t k = 0; k < clip.size(); ++k) {
-      sum[group(k % d)].add(static_cast<double>(clip.data()[k]));
+  for (std::size_t c = 0; c < clips.size(); ++c)
+    for (std::size_t k = 0; k < clips[c].size(); ++k) {
+      if (!present(c, k)) continue;
+      sum[group(k % d)].add(static_cast<double>(clips[c].data()[k]));
       count[group(k % d)] += 1;
     }
   std::vector<double> mean(groups);
-  for (std::size_t g = 0; g < groups; ++g) mean[g] = sum[g].value() / count[g];
-  for (const auto& clip : clips)
-    for (std::size_t k = 0; k < clip.size(); ++k) {
+  for (std::size_t g = 0; g < groups; ++g) mean[g] = count[g] > 0 ? sum[g].value() / count[g] : 0.0;
+  for (std::size_t c = 0; c < clips.size(); ++c)
+    for (std::size_t k = 0; k < clips[c].size(); ++k) {
+      if (!present(c, k)) continue;
       const std::size_t g = group(k % d);
-      const double e = static_cast<double>(clip.data()[k]) - mean[g];
+      const double e = static_cast<double>(clips[c].data()[k]) - mean[g];
       sq[g].add(e * e);
     }
   NormStats<T> s;
@@ -335,7 +398,7 @@ NormStats<T> fit_norm_stats(std::span<const Tensor<T>> clips, NormMethod method 
   s.stddev = Tensor<T>::from_shape({d});
   for (std::size_t i = 0; i < d; ++i) {
     const std::size_t g = group(i);
-    const double sd = std::sqrt(sq[g].value() / count[g]);
+    const double sd = count[g] > 0 ? std::sqrt(sq[g].value() / count[g]) : 1.0;  // no value: the identity
     s.mean(i) = static_cast<T>(mean[g]);
     s.stddev(i) = sd == 0 ? static_cast<T>(norm_zero_std) : static_cast<T>(sd);
   }

@@ -8,12 +8,15 @@
 // A rank-3 array is (F, P, D) when its last two axes are exactly P and D in {2, 3}, windows otherwise. .npy holds
 // no frame rate and no confidences: the caller gives the rate (FreeMo: 25 fps); confidences are 1, except that a
 // point with a NaN or infinite coordinate is read as missing (confidence 0, position 0).
-// Writing: one motion as float32 (F, P, D); several motions (of equal frame counts) as (W, F, P, D).
+// Writing: one motion as float32 (F, P, D); several motions (of equal frame counts) as (W, F, P, D). A missing point
+// (confidence 0) is written as NaN in every coordinate, so it reads back missing; the confidence of a present point
+// is not stored (it reads back as 1): keep detector scores in CSV or OpenPose JSON.
 #pragma once
 
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
+#include <limits>
 #include <string>
 
 #include "freemo/core/error.hpp"
@@ -76,7 +79,8 @@ MotionSet<T> load_npy_motions(const std::filesystem::path& path, const Skeleton&
   return motions_from_array<T>(io::load_npy<T>(path), skeleton, fps, path.string());
 }
 
-/// The array of motions: (F, P, D) for one, (W, F, P, D) for several of the same frame count and skeleton.
+/// The array of motions: (F, P, D) for one, (W, F, P, D) for several of the same frame count and skeleton; the
+/// coordinates of a missing point (confidence 0) are NaN.
 template <class T>
 Tensor<T> motions_to_array(const MotionSet<T>& set) {
   if (set.empty()) throw value_error("npy export: no motions");
@@ -86,10 +90,13 @@ Tensor<T> motions_to_array(const MotionSet<T>& set) {
       throw value_error("npy export: the motions differ in frame count or skeleton; one .npy holds equal windows");
   }
   const std::size_t F = set[0].frames(), P = set[0].points(), D = set[0].dims();
-  if (set.size() == 1) return set[0].positions;
-  Tensor<T> a = Tensor<T>::from_shape({set.size(), F, P, D});
-  for (std::size_t w = 0; w < set.size(); ++w)
-    std::copy(set[w].positions.data(), set[w].positions.data() + F * P * D, a.data() + w * F * P * D);
+  Tensor<T> a = set.size() == 1 ? Tensor<T>::from_shape({F, P, D}) : Tensor<T>::from_shape({set.size(), F, P, D});
+  for (std::size_t w = 0; w < set.size(); ++w) {
+    const Motion<T>& m = set[w];
+    T* out = a.data() + w * F * P * D;
+    for (std::size_t k = 0; k < F * P * D; ++k)
+      out[k] = m.confidence.data()[k / D] > T(0) ? m.positions.data()[k] : std::numeric_limits<T>::quiet_NaN();
+  }
   return a;
 }
 

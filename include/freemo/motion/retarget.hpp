@@ -6,7 +6,7 @@
 // confidence is the smallest confidence of the joints used. Source names match exactly or after removing a
 // namespace prefix up to the last ':' ("mixamorig:LeftArm" matches "LeftArm").
 //
-// bvh_to_freemo54() uses the joint names of the ZEGGS / Mixamo convention (ZEGGS: ../shared/data/zeggs):
+// bvh_to_freemo54() uses the joint names of the ZEGGS / Mixamo convention (ZEGGS: docs/data.md):
 //   Neck      <- Neck                 (the base of the neck; OpenPose's neck is the mid-shoulder point, a few cm lower)
 //   RShoulder <- RightArm,  RElbow <- RightForeArm,  RWrist <- RightHand      (left side: Left*)
 //   hands: wrist <- <Side>Hand, thumb 1-4 <- <Side>HandThumb1-4, index 1-4 <- <Side>HandIndex1-4, likewise Middle,

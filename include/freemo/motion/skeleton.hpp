@@ -2,10 +2,11 @@
 //
 // A skeleton says what each point of a motion is; its bones (parent -> child pairs) are what a drawing connects.
 // Presets:
-//   - freemo54(): FreeMo's 54-point upper body + hands (official code src/data_utils/dataloader_torch.py L77-115,
-//     ../reference/freemo-official-code.md §1): 0 Nose, 1 Neck, 2 RShoulder, 3 RElbow, 4 RWrist, 5 LShoulder,
-//     6 LElbow, 7 LWrist, 8 REye, 9 LEye, 10 REar, 11 LEar, 12-32 the left hand, 33-53 the right hand (OpenPose hand
-//     order: wrist, thumb 1-4, index 1-4, middle 1-4, ring 1-4, pinky 1-4). Bones: the body chain of OpenPose's
+//   - freemo54(): FreeMo's 54-point upper body + hands (official code TheTempAccount/Co-Speech-Motion-Generation
+//     b721f97, src/data_utils/dataloader_torch.py L77-115, `upper_body_points` and the hands): 0 Nose, 1 Neck,
+//     2 RShoulder, 3 RElbow, 4 RWrist, 5 LShoulder, 6 LElbow, 7 LWrist, 8 REye, 9 LEye, 10 REar, 11 LEar, 12-32 the
+//     left hand, 33-53 the right hand (OpenPose hand order: wrist, thumb 1-4, index 1-4, middle 1-4, ring 1-4,
+//     pinky 1-4). Bones: the body chain of OpenPose's
 //     BODY_25 rendering pairs restricted to those points (neck-nose, neck-shoulders-elbows-wrists, nose-eyes-ears)
 //     plus the 20 bones of each OpenPose hand; the hand wrists are roots of their own trees (the official layout keeps
 //     body wrist and hand wrist as separate points).

@@ -2,11 +2,12 @@
 // and, per frame, the list of strokes (bones, head) in pixels. No drawing library here: the Cairo frames
 // (freemo/render/cairo_frame.hpp) and the web page (freemo/render/html_page.hpp) both draw from this list.
 //
-// Mapping. The official visualisation (visualise/draw_utils.py; ../reference/freemo-official-code.md §6) maps the
-// localised coordinates by x 80 px + (694.51, 319.64) on a 1280x720 canvas, which crops motions that move far. Here
-// the scale and offset are fitted instead: the bounding box of every present point (confidence > 0) of every frame
-// of every panel is scaled uniformly to fill the panel minus a margin, and centred. All panels share the one
-// mapping, so sizes stay comparable between samples and between ground truth and generated motion.
+// Mapping. The official visualisation (TheTempAccount/Co-Speech-Motion-Generation b721f97,
+// src/visualise/draw_utils.py) maps the localised coordinates by x 80 px + (694.51, 319.64) on a 1280x720 canvas,
+// which crops motions that move far. Here the scale and offset are fitted instead: the bounding box of every present
+// point (confidence > 0) of every frame of every panel is scaled uniformly to fill the panel minus a margin, and
+// centred. All panels share the one mapping, so sizes stay comparable between samples and between ground truth and
+// generated motion.
 //
 // 3D motions (BVH) are projected first with freemo::motion::project_2d (frontal view, y down).
 // Parts, for colours: freemo54 / body25_hands hands are told by their joint names (LHand..., LThumb1, ...: left
