@@ -220,7 +220,7 @@ TEST_CASE("a const extractor gives identical results from several threads") {
 TEST_CASE("real recordings match python_speech_features 0.6.1 within 1e-4 (FREEMO_DATA)") {
   const fs::path data = freemo::test::data_dir();
   if (!fs::exists(data / "golden" / "mfcc")) {
-    MESSAGE("skipped: the real-data folder is absent (set FREEMO_DATA or place ../shared/data next to the repository)");
+    MESSAGE("skipped: the real-data folder is absent (set FREEMO_DATA: docs/data.md)");
     return;
   }
   const std::vector<std::pair<std::string, std::string>> clips = {{"ted/audio", "clip000028_tCAkv4ggPgI"},

@@ -1,11 +1,12 @@
 // Missing points (confidence 0) end to end, on a capture skeleton without face joints
 // (tests/fixtures/motion/capture_noface.bvh: the dataset fixture clip_a lifted to a ZEGGS-named 3D skeleton, made by
 // make_capture_bvh.py): retargeting and projection give back clip_a with the eyes and ears missing (and the nose
-// too unless it is approximated) and the body wrists at the hand roots; .npy, JSON and CSV keep them missing and BVH export refuses them; localisation
-// refuses a missing neck or nose with the file and frame named; the dataset's scale and labels are clip_a's (the
-// numpy expectations of tests/fixtures/dataset), its statistics leave the missing values out, its batches hold them
-// at 0 with confidence 0; the losses do not see them; a model trained on it records them and generates them as NaN,
-// whatever the initial pose holds there; the renderer draws none of them.
+// too unless it is approximated) and the body wrists at the hand roots; .npy, JSON and CSV keep them missing and BVH
+// export refuses them; localisation refuses a missing neck or nose with the file and frame named; the dataset's
+// scale and labels are clip_a's (the numpy expectations of tests/fixtures/dataset), its statistics leave the missing
+// values out, its batches hold them at 0 with confidence 0; the pose-mode L_rec leaves them out (official), every
+// term does with LossOptions::mask_missing; a model trained on it records them and generates them as NaN, whatever
+// the initial pose holds there; the renderer draws none of them.
 #include <doctest/doctest.h>
 
 #include <algorithm>
@@ -298,7 +299,8 @@ TEST_CASE("a model trained on it records the absent points and generates them mi
   const Tensor<float> features = d.clips()[0].features;
   model::GenerateOptions go = model::generate_options(back, 2, 4);
   const Tensor<float> initial = back.mean_pose_chunk();
-  const Tensor<float> out = model::generate(params.net(), params.weights(), back.stats, features, 4, {1, 0}, initial, go);
+  const Tensor<float> out =
+      model::generate(params.net(), params.weights(), back.stats, features, 4, {1, 0}, initial, go);
   REQUIRE(out.shape() == Shape{2, 50, 108});
   for (std::size_t r = 0; r < 100; ++r)
     for (std::size_t j = 0; j < 108; ++j) {
@@ -307,7 +309,8 @@ TEST_CASE("a model trained on it records the absent points and generates them mi
     }
   // The absent points of the initial pose are never read: NaN there (as generation writes them) gives the same.
   Tensor<float> nan_initial = initial;
-  for (std::size_t t = 0; t < 25; ++t) nan_initial(t, 16) = nan_initial(t, 23) = std::numeric_limits<float>::quiet_NaN();
+  for (std::size_t t = 0; t < 25; ++t)
+    nan_initial(t, 16) = nan_initial(t, 23) = std::numeric_limits<float>::quiet_NaN();
   const Tensor<float> again =
       model::generate(params.net(), params.weights(), back.stats, features, 4, {1, 0}, nan_initial, go);
   bool same = true;
@@ -323,7 +326,8 @@ TEST_CASE("a model trained on it records the absent points and generates them mi
     CHECK(missing(samples[0], p) == (std::find(eyes_ears.begin(), eyes_ears.end(), p) != eyes_ears.end()));
   Motion<double> shown = Motion<double>::zeros(samples[0].skeleton, samples[0].frames(), samples[0].fps);
   for (std::size_t k = 0; k < shown.positions.size(); ++k) shown.positions.data()[k] = samples[0].positions.data()[k];
-  for (std::size_t k = 0; k < shown.confidence.size(); ++k) shown.confidence.data()[k] = samples[0].confidence.data()[k];
+  for (std::size_t k = 0; k < shown.confidence.size(); ++k)
+    shown.confidence.data()[k] = samples[0].confidence.data()[k];
   const render::Layout scene({render::Panel{"sample", shown}});
   for (std::size_t f = 0; f < scene.frames(); ++f) {
     for (std::size_t p : eyes_ears) CHECK_FALSE(scene.present(0, f, p));

@@ -51,7 +51,7 @@ bool have_data() {
 #define REQUIRE_TED_DATA()                                                                                      \
   if (!have_data()) {                                                                                           \
     MESSAGE("skipped: the TED pose windows are not in " << (freemo::test::data_dir() / "ted" / "poses").string()              \
-                                                        << " (set FREEMO_DATA to the shared data folder)");     \
+                                                        << " (set FREEMO_DATA to the real-data folder: docs/data.md)");     \
     return;                                                                                                     \
   }
 

@@ -269,7 +269,7 @@ TEST_CASE("prosody: real read speech (LibriVox clips of pocketsphinx-testdata, t
 TEST_CASE("prosody: TED speech with its word alignment (real data)") {
   const fs::path dir = freemo::test::data_dir() / "ted" / "audio";
   if (!fs::exists(dir)) {
-    MESSAGE("skipped: real data not found at " << dir.string() << " (set FREEMO_DATA to the shared data folder)");
+    MESSAGE("skipped: real data not found at " << dir.string() << " (set FREEMO_DATA to the real-data folder: docs/data.md)");
     return;
   }
   const ProsodyExtractor<float> pe;

@@ -143,7 +143,7 @@ TEST_CASE("KeywordSwitch: the official rule on a hand-written TextGrid") {
 TEST_CASE("KeywordSwitch: the three TED clips (real data) give the official codes exactly") {
   const fs::path dir = freemo::test::data_dir() / "ted" / "audio";
   if (!fs::exists(dir)) {
-    MESSAGE("skipped: real data not found at " << dir.string() << " (set FREEMO_DATA to the shared data folder)");
+    MESSAGE("skipped: real data not found at " << dir.string() << " (set FREEMO_DATA to the real-data folder: docs/data.md)");
     return;
   }
   for (const TedClip& c : ted_clips) {
@@ -273,7 +273,7 @@ TEST_CASE("ProsodySwitch with a rate: the chunks with the most onsets") {
 TEST_CASE("ProsodySwitch against KeywordSwitch on the TED clips (real data; docs/switch.md)") {
   const fs::path dir = freemo::test::data_dir() / "ted" / "audio";
   if (!fs::exists(dir)) {
-    MESSAGE("skipped: real data not found at " << dir.string() << " (set FREEMO_DATA to the shared data folder)");
+    MESSAGE("skipped: real data not found at " << dir.string() << " (set FREEMO_DATA to the real-data folder: docs/data.md)");
     return;
   }
   SwitchAgreement pooled_prosody, pooled_zero, pooled_one;

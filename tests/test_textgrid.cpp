@@ -182,7 +182,7 @@ double wav_duration(const fs::path& p) {
 TEST_CASE("TextGrid: the three TED clips (real data) reproduce the official switch codes") {
   const fs::path dir = freemo::test::data_dir() / "ted" / "audio";
   if (!fs::exists(dir)) {
-    MESSAGE("skipped: real data not found at " << dir.string() << " (set FREEMO_DATA to the shared data folder)");
+    MESSAGE("skipped: real data not found at " << dir.string() << " (set FREEMO_DATA to the real-data folder: docs/data.md)");
     return;
   }
   struct Clip {

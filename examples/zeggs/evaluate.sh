@@ -6,7 +6,7 @@
 # with and without the official seam smoothing. A model already in OUT_DIR is reused (training is deterministic:
 # the same command gives the same file), so an interrupted run can be started again.
 # Usage: bash examples/zeggs/evaluate.sh [DATA_DIR] [OUT_DIR]    env: FREEMO (default build/bin/freemo)
-# About 28 min on 2 cores; the reports: OUT_DIR/eval_*.md, the FGD autoencoder they use: OUT_DIR/fgd_encoder.freemo
+# About 23 min on 2 cores (22 min 37 s measured from nothing); the reports: OUT_DIR/eval_*.md, the FGD autoencoder they use: OUT_DIR/fgd_encoder.freemo
 # (the fixed protocol freemo-fgd-v1 on the training split's windows, seed 1; the same file every run).
 set -euo pipefail
 root=$(cd "$(dirname "$0")/../.." && pwd)

@@ -102,7 +102,8 @@ std::vector<std::size_t> missing_points(const Tensor<T>& x, std::size_t point_di
   for (std::size_t p = 0; p < d / point_dim; ++p) {
     bool all = true;
     for (std::size_t r = 0; r < rows && all; ++r)
-      for (std::size_t c = 0; c < point_dim && all; ++c) all = std::isnan(static_cast<double>(x.data()[r * d + p * point_dim + c]));
+      for (std::size_t c = 0; c < point_dim && all; ++c)
+        all = std::isnan(static_cast<double>(x.data()[r * d + p * point_dim + c]));
     if (all) out.push_back(p);
   }
   return out;

@@ -181,7 +181,8 @@ T velocity_loss(const Tensor<T>& pred, const Tensor<T>& target, const Tensor<T>&
     require_shape("velocity_loss", "previous chunk", previous, {B, P, 1});
   const std::size_t K = std::min(length, L), Lp = previous.shape()[2];
   if (present) require_same_shape("velocity_loss", "present", *present, "target", target);
-  if (previous_present) require_same_shape("velocity_loss", "previous_present", *previous_present, "previous", previous);
+  if (previous_present)
+    require_same_shape("velocity_loss", "previous_present", *previous_present, "previous", previous);
   // kept(r, k): the target's velocity k of row r uses present values only.
   auto kept = [&](std::size_t r, std::size_t k) {
     if (present && (present->data()[r * L + k] == T(0) || (k && present->data()[r * L + k - 1] == T(0))))
