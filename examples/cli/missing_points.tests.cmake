@@ -60,3 +60,16 @@ add_test(NAME cli.missing.render COMMAND ${FREEMO_CLI} render ${_dir}/generated.
                                          -o ${_dir}/generated.html)
 set_tests_properties(cli.missing.render PROPERTIES FIXTURES_REQUIRED cli_missing_generated
                      PASS_REGULAR_EXPRESSION "\\(web page, [0-9]+ KiB\\): [^\n]*75 frames at 25 fps")
+# --mask-missing: the missing points out of every loss term; recorded in the file (and so kept by --resume).
+add_test(NAME cli.missing.train_mask
+         COMMAND ${FREEMO_CLI} train --manifest ${_dir}/capture.txt --preset small --batch 4 --steps 2 --seed 2
+                 --mask-missing --no-progress -o ${_dir}/masked.freemo)
+set_tests_properties(cli.missing.train_mask PROPERTIES FIXTURES_REQUIRED cli_missing_capture
+                     FIXTURES_SETUP cli_missing_masked PASS_REGULAR_EXPRESSION "wrote [^\n]*masked.freemo \\(step 2\\)")
+add_test(NAME cli.missing.train_mask_recorded COMMAND ${FREEMO_CLI} inspect ${_dir}/masked.freemo)
+set_tests_properties(cli.missing.train_mask_recorded PROPERTIES FIXTURES_REQUIRED cli_missing_masked
+                     PASS_REGULAR_EXPRESSION "train.mask_missing = 1\n")
+add_test(NAME cli.missing.train_mask_resume_other
+         COMMAND ${FREEMO_CLI} train --resume --steps 3 --no-progress -o ${_dir}/capture.freemo --mask-missing)
+set_tests_properties(cli.missing.train_mask_resume_other PROPERTIES FIXTURES_REQUIRED cli_missing_model
+                     PASS_REGULAR_EXPRESSION "freemo: --resume: --mask-missing differs from the run in")
