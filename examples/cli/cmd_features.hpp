@@ -11,6 +11,7 @@
 #pragma once
 
 #include <cstdio>
+#include <filesystem>
 #include <iostream>
 #include <memory>
 #include <span>
@@ -68,6 +69,11 @@ inline Command add_features(CLI::App& app) {
             }
             const audio::MfccOptions options = detail::mfcc_preset(s->preset);  // before any work
             if (s->output.empty()) throw value_error("features: no output file (give -o OUT.npy, or --info)");
+            std::error_code same_ec;
+            if (std::filesystem::equivalent(s->input, s->output, same_ec))
+              throw value_error("features: -o '" + s->output + "' is the input file itself; write elsewhere");
+            if (std::filesystem::path(s->output).extension() != ".npy")
+              throw value_error("features: -o must end in .npy, got '" + s->output + "'");
             audio::ReadOptions read;
             read.sample_rate = options.sample_rate;
             const audio::Audio sound = audio::read_audio(s->input, read);

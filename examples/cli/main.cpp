@@ -32,11 +32,16 @@ int main(int argc, char** argv) {
   app.option_defaults()->always_capture_default();  // --help shows every option's default (subcommands inherit it)
 
   const std::vector<freemo::cli::Command> commands = freemo::cli::add_all_commands(app);
+  // Whatever was printed must reach standard output: a full disk or a closed pipe is an error, not status 0.
+  auto flushed = [](int status) {
+    std::cout.flush();
+    return std::cout ? status : fail("cannot write to standard output (a full disk or a closed pipe?)");
+  };
 
   try {
     app.parse(argc, argv);
   } catch (const CLI::Success& e) {  // --help, --help-all, --version: printed as CLI11 does, status 0
-    return app.exit(e);
+    return flushed(app.exit(e));
   } catch (const CLI::ExtrasError& e) {
     if (app.get_subcommands().empty() && argc > 1 && argv[1][0] != '-')
       return fail("unknown subcommand '" + std::string(argv[1]) + "' (run `freemo --help` for the list)");
@@ -46,10 +51,10 @@ int main(int argc, char** argv) {
   }
   try {
     for (const auto& c : commands)
-      if (*c.app) return c.run();
+      if (*c.app) return flushed(c.run());
   } catch (const std::exception& e) {
     return fail(e.what());
   }
   std::cout << app.help();
-  return 0;
+  return flushed(0);
 }

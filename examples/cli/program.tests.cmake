@@ -5,17 +5,24 @@
 #   cli.help.*      --help (of the program and of each subcommand) and --version exit 0; --help shows the defaults
 #
 # Included by examples/CMakeLists.txt (FREEMO_CLI: the program's target; FREEMO_SOURCE_DIR: the repository root).
-# Run as a script (cmake -DPROGRAM=P "-DARGS=a|b|c" [-DSTATUS=0] [-DREGEX=R] -P program.tests.cmake) it runs P with the
-# arguments ARGS ('|' between them) and checks its exit status (1 unless STATUS is given); with status 1 that standard
-# output is empty and standard error one line "freemo: ..." matching R; with status 0 that standard error is empty
-# and standard output matches R.
+# Run as a script (cmake -DPROGRAM=P "-DARGS=a|b|c" [-DSTATUS=0] [-DREGEX=R] [-DSTDOUT_FILE=F] -P
+# program.tests.cmake) it runs P with the arguments ARGS ('|' between them), standard output into F when given
+# (/dev/full: a write that fails), and checks its exit status (1 unless STATUS is given); with status 1 that
+# standard output is empty and standard error one line "freemo: ..." matching R; with status 0 that standard error
+# is empty and standard output matches R.
 
 if(CMAKE_SCRIPT_MODE_FILE)
   string(REPLACE "|" ";" _args "${ARGS}")
   if(NOT DEFINED STATUS)
     set(STATUS 1)
   endif()
-  execute_process(COMMAND "${PROGRAM}" ${_args} RESULT_VARIABLE _rc OUTPUT_VARIABLE _out ERROR_VARIABLE _err)
+  if(DEFINED STDOUT_FILE)  # standard output into this file (e.g. /dev/full: a write that fails)
+    execute_process(COMMAND "${PROGRAM}" ${_args} RESULT_VARIABLE _rc OUTPUT_FILE "${STDOUT_FILE}"
+                    ERROR_VARIABLE _err)
+    set(_out "")
+  else()
+    execute_process(COMMAND "${PROGRAM}" ${_args} RESULT_VARIABLE _rc OUTPUT_VARIABLE _out ERROR_VARIABLE _err)
+  endif()
   if(NOT "${_rc}" STREQUAL "${STATUS}")
     message(FATAL_ERROR "freemo ${_args}: exit status ${_rc}, expected ${STATUS}\nstdout: ${_out}\nstderr: ${_err}")
   endif()
@@ -47,6 +54,26 @@ function(_freemo_program_case name status regex)
   add_test(NAME cli.${name} COMMAND ${CMAKE_COMMAND} "-DPROGRAM=$<TARGET_FILE:${FREEMO_CLI}>" "-DARGS=${_a}"
                                     -DSTATUS=${status} "-DREGEX=${regex}" -P ${_freemo_program_tests})
 endfunction()
+
+# Output that cannot be written: standard output on a full device is an error (status 1), not a silent success.
+if(EXISTS /dev/full)
+  foreach(_case "switch;switch;${FREEMO_SOURCE_DIR}/tests/fixtures/audio/speech_a.wav"
+                "inspect;inspect;${FREEMO_SOURCE_DIR}/examples/bundled/freemo-small.freemo"
+                "features_info;features;--info;${FREEMO_SOURCE_DIR}/tests/fixtures/audio/speech_a.wav"
+                "help;--help")
+    list(POP_FRONT _case _name)
+    string(REPLACE ";" "|" _a "${_case}")
+    add_test(NAME cli.refuses.full_stdout.${_name}
+             COMMAND ${CMAKE_COMMAND} "-DPROGRAM=$<TARGET_FILE:${FREEMO_CLI}>" "-DARGS=${_a}" -DSTATUS=1
+                     -DSTDOUT_FILE=/dev/full "-DREGEX=^freemo: cannot write to standard output" -P ${_freemo_program_tests})
+  endforeach()
+endif()
+# freemo features: -o must be a .npy file other than the input.
+_freemo_program_case(refuses.features_own_input 1 "is the input file itself"
+                     features ${FREEMO_SOURCE_DIR}/tests/fixtures/audio/speech_a.wav
+                     -o ${FREEMO_SOURCE_DIR}/tests/fixtures/audio/speech_a.wav)
+_freemo_program_case(refuses.features_extension 1 "-o must end in .npy, got '[^']*x.wav'"
+                     features ${FREEMO_SOURCE_DIR}/tests/fixtures/audio/speech_a.wav -o ${_d}/x.wav)
 
 # Command lines CLI11 refuses.
 _freemo_program_case(refuses.unknown_option 1 "^freemo: The following argument was not expected: --no-such-option\n$"
