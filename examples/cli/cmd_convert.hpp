@@ -73,17 +73,6 @@ inline int run_convert(const ConvertSettings& o) {
   return 0;
 }
 
-/// CLI11 check: a finite number > 0 (its PositiveNumber prints the whole double range in its message).
-inline CLI::Validator positive_rate() {
-  return CLI::Validator(
-      [](std::string& v) -> std::string {
-        const std::optional<double> d = parse_number(v);
-        if (!d) return "'" + v + "' is not a number";
-        return *d > 0 && std::isfinite(*d) ? std::string() : "the frame rate must be positive, not " + v;
-      },
-      "FPS");
-}
-
 inline Command add_convert(CLI::App& app) {
   auto o = std::make_shared<ConvertSettings>();
   CLI::App* cmd = app.add_subcommand("convert", "Convert motion files (.npy, .json, OpenPose folder, .csv, .bvh)");
@@ -91,10 +80,10 @@ inline Command add_convert(CLI::App& app) {
   cmd->add_option("-o,--output", o->output, "Output file (.npy .json .csv .bvh) or folder (OpenPose frames)")
       ->required();
   cmd->add_option("--fps", o->fps, "Resample to this frame rate (linear interpolation; default: keep the input's)")
-      ->check(positive_rate())
+      ->check(frame_rate())
       ->default_str("");
   cmd->add_option("--input-fps", o->input_fps, "Frame rate of an input that has none (.npy, .json, OpenPose)")
-      ->check(positive_rate());
+      ->check(frame_rate());
   cmd->add_option("--skeleton", o->skeleton,
                   "Layout: of .npy/.json/OpenPose input (freemo54 or body25_hands; default freemo54); "
                   "for a BVH input, freemo54 maps its joints onto FreeMo's 54 points");

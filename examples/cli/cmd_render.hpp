@@ -58,7 +58,8 @@ inline Command add_render(CLI::App& app) {
   cmd->add_option("--compare", s->compare, "A second motion file drawn beside each sample (e.g. the ground truth)");
   cmd->add_option("--samples", s->samples,
                   "Samples to draw, e.g. 0,1,2 or 0-3 (default: .html all, video the first up to 4)");
-  cmd->add_option("--fps", s->fps, "Frame rate of motion files that store none (default 25, FreeMo's)");
+  cmd->add_option("--fps", s->fps, "Frame rate of motion files that store none (FreeMo's 25)")
+      ->check(frame_rate());
   cmd->add_option("--skeleton", s->skeleton, "Layout of .npy/.json input: freemo54 (default) or body25_hands");
   cmd->add_option("--size", s->size, "Size of one panel in pixels, WIDTHxHEIGHT, even numbers (default 480x540)");
   cmd->add_flag("--progress", s->progress, "Show the progress bar even when standard error is not a terminal");
@@ -77,7 +78,6 @@ inline Command add_render(CLI::App& app) {
             if (video && render::find_program("ffmpeg").empty())
               throw io_error("ffmpeg was not found on PATH: " + ext + " output needs it (Debian package ffmpeg)");
 #endif
-            if (!(s->fps > 0) || s->fps > 1000) throw value_error("--fps must be in (0, 1000], not " + std::to_string(s->fps));
             render::LayoutOptions lo;
             render_detail::parse_size(s->size, lo);
             lo.validate();

@@ -29,6 +29,23 @@ inline std::optional<double> parse_number(const std::string& text) {
   return std::nullopt;
 }
 
+/// The frame rates a motion may have: from one frame in 100 s to 1000 per second (a rate outside it is a typo, and
+/// resampling to one would ask for absurd amounts of memory).
+inline constexpr double min_frame_rate = 0.01, max_frame_rate = 1000;
+
+/// CLI11 check of a frame-rate option: a number in [min_frame_rate, max_frame_rate].
+inline CLI::Validator frame_rate() {
+  return CLI::Validator(
+      [](std::string& v) -> std::string {
+        const std::optional<double> d = parse_number(v);
+        if (!d) return "'" + v + "' is not a number";
+        return *d >= min_frame_rate && *d <= max_frame_rate
+                   ? std::string()
+                   : "the frame rate must be between 0.01 and 1000 fps, not " + v;
+      },
+      "FPS");
+}
+
 /// CLI11 check of a count, size or seed option: a whole decimal number >= `min`. CLI11 alone reads "-3" into an
 /// unsigned option as 2^64 - 3 and "010" as octal 8; this refuses a sign, a fraction, hex and a number over 2^64 - 1,
 /// and drops leading zeros. Its message follows the option's name: "--samples: must be at least 1, got 0".

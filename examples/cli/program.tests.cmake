@@ -68,6 +68,13 @@ if(EXISTS /dev/full)
                      -DSTDOUT_FILE=/dev/full "-DREGEX=^freemo: cannot write to standard output" -P ${_freemo_program_tests})
   endforeach()
 endif()
+# Frame rates: between 0.01 and 1000 fps (convert --fps 1e9 asked for terabytes; 1e-300 gave no frame at all).
+foreach(_case "convert_fps_huge;convert;a.bvh;-o;${_d}/x.npy;--fps;1e9"
+              "convert_input_fps_tiny;convert;a.npy;-o;${_d}/x.csv;--input-fps;1e-300"
+              "render_fps_tiny;render;a.npy;-o;${_d}/x.html;--fps;1e-9")
+  list(POP_FRONT _case _name)
+  _freemo_program_case(refuses.${_name} 1 "the frame rate must be between 0.01 and 1000 fps, not " ${_case})
+endforeach()
 # freemo features: -o must be a .npy file other than the input.
 _freemo_program_case(refuses.features_own_input 1 "is the input file itself"
                      features ${FREEMO_SOURCE_DIR}/tests/fixtures/audio/speech_a.wav
@@ -156,7 +163,7 @@ set(_help_metrics "--fps FLOAT=25" "--points TEXT=arms_hands" "--lvd-begin UINT=
                   "--pck-alpha FLOAT=0\\.2" "--sigma FLOAT=0\\.1" "--beat-order UINT:POSITIVE=3"
                   "--fgd-against TEXT=gt" "--metric-seed UINT=1")
 set(_help_convert "--input-fps FLOAT:FPS=25")
-set(_help_render "--fps FLOAT=25" "--skeleton TEXT=freemo54" "--size TEXT=480x540")
+set(_help_render "--fps FLOAT:FPS=25" "--skeleton TEXT=freemo54" "--size TEXT=480x540")
 set(_help_features "--preset TEXT=psf_paper")
 set(_help_switch "--detector TEXT" "--rate FLOAT")
 set(_help_inspect "checkpoint TEXT REQUIRED")
