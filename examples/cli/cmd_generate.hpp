@@ -15,7 +15,6 @@
 //   --model     a `freemo train` file; default: the bundled model (model_presets.hpp: bundled_model)
 #pragma once
 
-#include <cmath>
 #include <filesystem>
 #include <iostream>
 #include <memory>
@@ -35,6 +34,7 @@
 #include "freemo/model/switch.hpp"
 #include "freemo/model/trained.hpp"
 #include "freemo/motion/json_motion.hpp"
+#include "freemo/motion/npy_motion.hpp"
 #include "freemo/motion/skeleton.hpp"
 #include "freemo/text/textgrid.hpp"
 
@@ -137,21 +137,8 @@ int run(const Settings& s, const io::Checkpoint& ckpt, const std::string& model_
 
   if (ext == ".npy") {
     io::save_npy(out, motion);
-  } else {
-    motion::MotionSet<float> set;
-    const std::size_t F = motion.shape()[1];
-    for (std::size_t b = 0; b < s.samples; ++b) {
-      motion::Motion<float> m = motion::Motion<float>::zeros(motion::freemo54(), F, card.fps);
-      std::copy(motion.data() + b * F * Net::pose_dim, motion.data() + (b + 1) * F * Net::pose_dim,
-                m.positions.data());
-      for (std::size_t k = 0; k < m.positions.size(); ++k)  // NaN: a point the model never saw, written as null
-        if (std::isnan(m.positions.data()[k])) {
-          m.positions.data()[k] = 0;
-          m.conf(k / (2 * m.points()), (k / 2) % m.points()) = 0;
-        }
-      set.push_back(std::move(m));
-    }
-    motion::save_official_json(out, set);
+  } else {  // the samples as motions; a NaN point (one the model never saw) becomes missing, written as null
+    motion::save_official_json(out, motion::motions_from_array(motion, motion::freemo54(), card.fps, s.output));
   }
   std::cout << "wrote " << s.output << ": " << s.samples << " samples x " << motion.shape()[1] << " frames x "
             << Net::pose_dim << " (" << sound.duration() << " s of speech, " << n << " chunks, switch " << what

@@ -51,8 +51,8 @@ namespace freemo::cli {
 
 namespace metrics_detail {
 
-/// A motion file as the metrics take it. Points that are NaN in every frame (missing throughout: what `freemo
-/// generate` writes for the points its model never saw) are allowed; any other non-finite value is refused.
+/// A motion file as the metrics take it, (samples, frames, 108) or (frames, 108); its values are checked by
+/// clear_missing.
 inline Tensor<double> load_motion(const std::string& path, const char* what) {
   Tensor<double> x = io::load_npy<double>(path);
   // `freemo convert` writes (frames, 54, 2) and (motions, frames, 54, 2): the same values, points unflattened.
@@ -62,23 +62,28 @@ inline Tensor<double> load_motion(const std::string& path, const char* what) {
   if (x.dimension() < 2 || x.dimension() > 3 || x.shape().back() != 108)
     throw shape_error("metrics: " + std::string(what) + " '" + path + "' has shape " + shape_string(x.shape()) +
                       ", expected (samples, frames, 108) or (frames, 108): FreeMo's 54 points, x and y interleaved");
-  Tensor<double> y = x;
-  eval::clear_points(y, eval::missing_points(y));
-  eval::require_finite("metrics", std::string(what) + " '" + path + "'", y);
   return x;
 }
 
-/// The points missing throughout any of `inputs` (eval::missing_points), cleared to 0 in all of them, so that such a
-/// point adds nothing to any metric; returns their names.
-inline std::vector<std::string> clear_missing(std::initializer_list<Tensor<double>*> inputs) {
+/// A loaded motion file and how messages name it.
+struct MotionInput {
+  Tensor<double>* values;
+  std::string name;  ///< e.g. "prediction 'P.npy'"
+};
+
+/// The points missing throughout any of `inputs` (NaN in every frame: what `freemo generate` writes for the points
+/// its model never saw), cleared to 0 in all of them so that such a point adds nothing to any metric; then every
+/// value left must be finite (value_error naming the file otherwise). Returns the cleared points' names.
+inline std::vector<std::string> clear_missing(std::initializer_list<MotionInput> inputs) {
   std::vector<std::size_t> missing;
-  for (const Tensor<double>* x : inputs)
-    if (x)
-      for (std::size_t p : eval::missing_points(*x))
-        if (std::find(missing.begin(), missing.end(), p) == missing.end()) missing.push_back(p);
+  for (const MotionInput& x : inputs)
+    for (std::size_t p : eval::missing_points(*x.values))
+      if (std::find(missing.begin(), missing.end(), p) == missing.end()) missing.push_back(p);
   std::sort(missing.begin(), missing.end());
-  for (Tensor<double>* x : inputs)
-    if (x) eval::clear_points(*x, missing);
+  for (const MotionInput& x : inputs) {
+    eval::clear_points(*x.values, missing);
+    eval::require_finite("metrics", x.name, *x.values);
+  }
   std::vector<std::string> names;
   for (std::size_t p : missing) names.push_back(motion::freemo54().joints[p]);
   return names;
@@ -169,7 +174,7 @@ inline Command add_metrics(CLI::App& app) {
             std::optional<Tensor<double>> real;
             if (!s->real.empty()) {
               real = load_motion(s->real, "real motion");
-              clear_missing({&*real});
+              clear_missing({{&*real, "real motion '" + s->real + "'"}});
             }
             if (!s->train_fgd_encoder.empty() && !real)
               throw value_error("metrics: --train-fgd-encoder needs the real motion to train on: give --real R.npy");
@@ -205,7 +210,8 @@ inline Command add_metrics(CLI::App& app) {
                                 ", expected (frames, 108)");
             Tensor<double> pred_file = load_motion(s->pred, "prediction");
             // A point missing throughout either side (NaN) is left out of every metric.
-            const std::vector<std::string> missing = clear_missing({&gt, &pred_file});
+            const std::vector<std::string> missing = clear_missing(
+                {{&gt, "ground truth '" + s->gt + "'"}, {&pred_file, "prediction '" + s->pred + "'"}});
             if (!missing.empty()) out["missing_points"] = missing;
             const Tensor<double> pred = eval::as_samples("metrics", "prediction", pred_file);
             if (!s->no_unit_check) {
