@@ -30,32 +30,69 @@ find_package(nlohmann_json 3 REQUIRED)
 find_package(Threads REQUIRED)
 find_package(Cairo)  # optional: only freemo/render/cairo_frame.hpp and video.hpp (video and GIF output) need it
 
-# ---- the kit: one INTERFACE target ------------------------------------------------------------
-add_library(freemo INTERFACE)
-add_library(freemo::freemo ALIAS freemo)
-target_compile_features(freemo INTERFACE cxx_std_20)
-target_include_directories(freemo INTERFACE
+# ---- the kit: INTERFACE targets a consumer picks ----------------------------------------------
+# Each target is a set of headers and the libraries they need; it builds on the targets before it and covers their
+# headers too. freemo::freemo is everything but Cairo's part of the renderer; freemo::render (only where Cairo is
+# found) adds that part.
+# Headers by target (paths under include/freemo/; a file named in full wins over its folder):
+#   freemo::nn      core/ nn/ optim/ io/ text/ model/ freemo.hpp nn.hpp optim.hpp version.hpp
+#   freemo::audio   audio/ model/switch.hpp model/switch_prosody.hpp model/switch_spec.hpp
+#   freemo::motion  motion/ eval/ render/ model/generate.hpp model/train.hpp model/trained.hpp
+#   freemo::render  render/cairo_frame.hpp render/video.hpp
+# freemo::nn        Eigen, xtensor, Threads: layers, models, optimisers, checkpoints, .npy, TextGrids and the model
+#                   policies (the paper model, its objective, switch codes from labels or keywords).
+# freemo::audio     + FFTW, libsndfile, libsoxr: audio files, MFCC, onsets, prosody, the switch detectors on audio.
+# freemo::motion    + nlohmann-json: motion files, datasets (which read audio, hence audio below motion), metrics,
+#                   training and generation, and the renderer's scenes, panels, web page and ffmpeg process.
+# freemo::render    + Cairo (defines FREEMO_RENDER_WITH_CAIRO): video and GIF frames.
+# The same table is in cmake/freemoConfig.cmake.in; tests/consumer/check_target_headers.py (test
+# package.component_headers) checks both against the include graph and these targets' libraries.
+add_library(freemo_nn INTERFACE)
+add_library(freemo::nn ALIAS freemo_nn)
+set_target_properties(freemo_nn PROPERTIES EXPORT_NAME nn)
+target_compile_features(freemo_nn INTERFACE cxx_std_20)
+target_include_directories(freemo_nn INTERFACE
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
-target_link_libraries(freemo INTERFACE Eigen3::Eigen xtensor FFTW3::fftw3f FFTW3::fftw3 SndFile::sndfile Soxr::soxr
-                      nlohmann_json::nlohmann_json Threads::Threads)
+target_link_libraries(freemo_nn INTERFACE Eigen3::Eigen xtensor Threads::Threads)
 
+add_library(freemo_audio INTERFACE)
+add_library(freemo::audio ALIAS freemo_audio)
+set_target_properties(freemo_audio PROPERTIES EXPORT_NAME audio)
+target_link_libraries(freemo_audio INTERFACE freemo_nn FFTW3::fftw3f FFTW3::fftw3 SndFile::sndfile Soxr::soxr)
+
+add_library(freemo_motion INTERFACE)
+add_library(freemo::motion ALIAS freemo_motion)
+set_target_properties(freemo_motion PROPERTIES EXPORT_NAME motion)
+target_link_libraries(freemo_motion INTERFACE freemo_audio nlohmann_json::nlohmann_json)
+
+add_library(freemo INTERFACE)
+add_library(freemo::freemo ALIAS freemo)
+target_link_libraries(freemo INTERFACE freemo_motion)
+
+# One export set per target, so that the package config loads (and finds the libraries of) only what is asked for.
+install(TARGETS freemo_nn EXPORT freemoNnTargets)
+install(TARGETS freemo_audio EXPORT freemoAudioTargets)
+install(TARGETS freemo_motion EXPORT freemoMotionTargets)
 install(TARGETS freemo EXPORT freemoTargets)
+set(_freemo_export_sets freemoNnTargets freemoAudioTargets freemoMotionTargets freemoTargets)
 
-# freemo::render: the kit plus Cairo, for the renderer's video frames (freemo/render/cairo_frame.hpp, video.hpp).
 if(Cairo_FOUND)
   add_library(freemo_render INTERFACE)
   add_library(freemo::render ALIAS freemo_render)
   set_target_properties(freemo_render PROPERTIES EXPORT_NAME render)
-  target_link_libraries(freemo_render INTERFACE freemo Cairo::cairo)
+  target_link_libraries(freemo_render INTERFACE freemo_motion Cairo::cairo)
   target_compile_definitions(freemo_render INTERFACE FREEMO_RENDER_WITH_CAIRO=1)
-  install(TARGETS freemo_render EXPORT freemoTargets)
+  install(TARGETS freemo_render EXPORT freemoRenderTargets)
+  list(APPEND _freemo_export_sets freemoRenderTargets)
 endif()
 set(FREEMO_WITH_CAIRO ${Cairo_FOUND})
 install(DIRECTORY include/freemo DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 set(FREEMO_CMAKE_DIR ${CMAKE_INSTALL_DATADIR}/cmake/freemo)
-install(EXPORT freemoTargets NAMESPACE freemo:: DESTINATION ${FREEMO_CMAKE_DIR})
-export(EXPORT freemoTargets NAMESPACE freemo:: FILE "${PROJECT_BINARY_DIR}/freemoTargets.cmake")
+foreach(_set IN LISTS _freemo_export_sets)
+  install(EXPORT ${_set} NAMESPACE freemo:: DESTINATION ${FREEMO_CMAKE_DIR})
+  export(EXPORT ${_set} NAMESPACE freemo:: FILE "${PROJECT_BINARY_DIR}/${_set}.cmake")
+endforeach()
 configure_package_config_file(cmake/freemoConfig.cmake.in "${PROJECT_BINARY_DIR}/freemoConfig.cmake"
   INSTALL_DESTINATION ${FREEMO_CMAKE_DIR})
 # Header-only: the package fits any architecture, so the version file must not pin the pointer size.

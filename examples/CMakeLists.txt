@@ -75,5 +75,5 @@ if(FREEMO_BUILD_TESTS)
   endforeach()
 endif()
 
-# A second FreeMo configuration made by type aliases (docs/model.md).
-include(${CMAKE_CURRENT_SOURCE_DIR}/gru_freemo.cmake)
+# Extensions written only in user code, each the CTest test extend.<name> (docs/extending.md).
+add_subdirectory(extend)

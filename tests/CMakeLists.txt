@@ -32,7 +32,7 @@ set(FREEMO_TEST_GROUP_model test_model_gradients test_model_parity test_model_pa
                             test_missing_points)
 set(FREEMO_TEST_GROUP_parity test_parity_optim test_parity_conv test_parity_norm test_parity_dense test_parity_loss)
 set(FREEMO_TEST_GROUP_layers test_conv test_norm test_dropout test_loss test_composition test_user_layer test_optim
-                             test_threads test_checkpoint)
+                             test_threads test_checkpoint test_attention)
 set(FREEMO_TEST_GROUP_motion test_dataset test_motion_io test_motion_real_data test_motion_ted test_skeleton
                              test_normalize test_bvh test_auto_label test_npy)
 set(FREEMO_TEST_GROUP_audio test_mfcc test_resample test_mfcc_streaming test_prosody test_audio_file test_textgrid)
@@ -119,9 +119,32 @@ set_tests_properties(compile_fail.control_runs PROPERTIES FIXTURES_REQUIRED cf_c
 # ---- the installed package works for a project outside the kit ------------------------------------------------------
 # In the Release configuration only: the test installs the headers and builds a consumer with its own flags, so the
 # sanitizer configuration (tests/run.sh) would repeat the same check and its nested build.
+# It also builds a consumer of freemo::nn alone (no FFTW, libsndfile or libsoxr may reach its program) and, where the
+# source tree has examples/extend/CMakeLists.txt, that folder as a project of its own against the installed package.
 if(NOT FREEMO_SANITIZE)
   add_test(NAME package.install_and_consume
            COMMAND ${CMAKE_COMMAND} -DBUILD_DIR=${CMAKE_BINARY_DIR} -DSOURCE_DIR=${CMAKE_CURRENT_SOURCE_DIR}/consumer
-                   -DWORK_DIR=${CMAKE_BINARY_DIR}/consumer-test
+                   -DWORK_DIR=${CMAKE_BINARY_DIR}/consumer-test -DKIT_SOURCE_DIR=${PROJECT_SOURCE_DIR}
                    -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/install_and_build.cmake)
+endif()
+
+# The headers of each target (the table in CMakeLists.txt) reach, through their includes, only headers of that target
+# and of those it builds on, and only library headers of what those targets link.
+find_package(Python3 3.8 COMPONENTS Interpreter)
+if(Python3_Interpreter_FOUND)
+  set(_freemo_target_args "")
+  foreach(_t nn audio motion freemo render)
+    set(_tgt freemo_${_t})
+    if(_t STREQUAL "freemo")
+      set(_tgt freemo)
+    endif()
+    if(TARGET ${_tgt})
+      list(APPEND _freemo_target_args --target "${_t}=$<JOIN:$<TARGET_PROPERTY:${_tgt},INTERFACE_LINK_LIBRARIES>,|>")
+    endif()
+  endforeach()
+  add_test(NAME package.component_headers
+           COMMAND Python3::Interpreter ${CMAKE_CURRENT_SOURCE_DIR}/consumer/check_target_headers.py
+                   ${PROJECT_SOURCE_DIR} ${_freemo_target_args})
+else()
+  message(STATUS "package.component_headers skipped: it needs Python 3")
 endif()

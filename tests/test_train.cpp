@@ -200,7 +200,7 @@ TEST_CASE("a NaN stops training with the model and the optimiser unchanged") {
   t.step();
   model.parameter("pose.encoder.rnn.weight_hh_l0")[0] = std::numeric_limits<float>::quiet_NaN();
   const auto before = params_of(model);
-  const std::vector<float> moments(t.optimizer().exp_avg().begin(), t.optimizer().exp_avg().end());
+  const std::vector<float> moments(t.optimizer().adam().exp_avg().begin(), t.optimizer().adam().exp_avg().end());
   CHECK_THROWS_AS(t.step(), non_finite_error);
   try {
     t.step();
@@ -213,7 +213,7 @@ TEST_CASE("a NaN stops training with the model and the optimiser unchanged") {
   CHECK(std::equal(before.begin(), before.end(), after.begin(), [](float x, float y) {
     return (std::isnan(x) && std::isnan(y)) || x == y;
   }));
-  CHECK(std::vector<float>(t.optimizer().exp_avg().begin(), t.optimizer().exp_avg().end()) == moments);
+  CHECK(std::vector<float>(t.optimizer().adam().exp_avg().begin(), t.optimizer().adam().exp_avg().end()) == moments);
 }
 
 TEST_CASE("the training loss falls; validation; the checkpointing loop") {

@@ -513,6 +513,14 @@ StoredTensor state_tensor(std::string name, std::span<const T> values) {
 }
 }  // namespace detail
 
+// The building blocks of an optimiser's saved state, for optimiser policies of one's own (optim/policy.hpp):
+// state_tensor(name, values) makes a float vector, StoredTensor::scalar_value one number; read_state, read_number
+// and read_count read them back, with a format_error naming `who` when the tensor is missing or of another kind.
+using detail::read_count;
+using detail::read_number;
+using detail::read_state;
+using detail::state_tensor;
+
 /// Adam's state as extra tensors `<prefix>step`, `lr`, `exp_avg`, `exp_avg_sq` (and `max_exp_avg_sq` with amsgrad).
 /// The hyper-parameters other than lr come from the optimiser the state is restored into.
 template <class T>

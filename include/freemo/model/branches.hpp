@@ -3,6 +3,7 @@
 // buffer and PyTorch-like dotted names ("encoder.rnn.weight_ih_l0", ...).
 //
 //   PoseModeBranch<Enc, PostEnc, LatDec, Dec, Prior>  members encoder, posterior, latent_decoder, decoder, prior
+//                                                     (parameters in that order; a prior may have its own)
 //   RhythmicBranch<Gr>                                member generator
 #pragma once
 
@@ -15,29 +16,53 @@
 
 namespace freemo::model {
 
+/// Checks the five policies of a pose-mode branch, role by role and then their agreement, stopping at the first
+/// failure (one message).
+template <class Enc, class PostEnc, class LatDec, class Dec, class Pr>
+consteval bool check_pose_mode_branch() {
+  if constexpr (!check_motion_encoder<Enc>() || !check_posterior_encoder<PostEnc>() ||
+                !check_latent_decoder<LatDec>()) {
+    return false;
+  } else if constexpr (!check_motion_decoder<Dec, latent_code_t<LatDec>>() || !check_prior<Pr>()) {
+    return false;
+  } else if constexpr (!(std::is_same_v<typename PostEnc::scalar_type, typename Enc::scalar_type> &&
+                         std::is_same_v<typename LatDec::scalar_type, typename Enc::scalar_type> &&
+                         std::is_same_v<typename Dec::scalar_type, typename Enc::scalar_type> &&
+                         std::is_same_v<typename Pr::scalar_type, typename Enc::scalar_type>)) {
+    static_assert(role_detail::always_false<Enc>, "PoseModeBranch: all policies must use the same scalar_type");
+    return false;
+  } else if constexpr (PostEnc::style_dim != Enc::style_dim) {
+    static_assert(role_detail::always_false<Enc>, "PoseModeBranch: posterior style_dim != encoder style_dim");
+    return false;
+  } else if constexpr (LatDec::content_dim != Enc::content_dim || LatDec::style_dim != Enc::style_dim) {
+    static_assert(role_detail::always_false<Enc>,
+                  "PoseModeBranch: latent decoder content/style sizes differ from the encoder's");
+    return false;
+  } else if constexpr (LatDec::latent_dim != PostEnc::latent_dim || Pr::latent_dim != PostEnc::latent_dim) {
+    static_assert(role_detail::always_false<Enc>,
+                  "PoseModeBranch: posterior, latent decoder and prior must agree on latent_dim");
+    return false;
+  } else if constexpr (Dec::pose_dim != Enc::pose_dim) {
+    static_assert(role_detail::always_false<Enc>, "PoseModeBranch: decoder pose_dim != encoder pose_dim");
+    return false;
+  } else {
+    return true;
+  }
+}
+
 template <class Enc, class PostEnc, class LatDec, class Dec, class Pr>
 struct PoseModeBranch {
-  static_assert(check_motion_encoder<Enc>(), "PoseModeBranch: Enc must model freemo::model::MotionEncoder");
-  static_assert(check_posterior_encoder<PostEnc>(), "PoseModeBranch: PostEnc must model PosteriorEncoder");
-  static_assert(check_latent_decoder<LatDec>(), "PoseModeBranch: LatDec must model LatentDecoder");
-  static_assert(check_motion_decoder<Dec>(), "PoseModeBranch: Dec must model MotionDecoder");
-  static_assert(check_prior<Pr>(), "PoseModeBranch: Pr must model Prior");
+  static_assert(check_pose_mode_branch<Enc, PostEnc, LatDec, Dec, Pr>(),
+                "PoseModeBranch<Enc, PostEnc, LatDec, Dec, Prior>: see the first message above");
   using scalar_type = typename Enc::scalar_type;
   using T = scalar_type;
-  static_assert(std::is_same_v<typename PostEnc::scalar_type, T> && std::is_same_v<typename LatDec::scalar_type, T> &&
-                    std::is_same_v<typename Dec::scalar_type, T> && std::is_same_v<typename Pr::scalar_type, T>,
-                "PoseModeBranch: all policies must use the same scalar_type");
-  static_assert(PostEnc::style_dim == Enc::style_dim, "PoseModeBranch: posterior style_dim != encoder style_dim");
-  static_assert(LatDec::content_dim == Enc::content_dim && LatDec::style_dim == Enc::style_dim,
-                "PoseModeBranch: latent decoder content/style sizes differ from the encoder's");
-  static_assert(LatDec::latent_dim == PostEnc::latent_dim && Pr::latent_dim == PostEnc::latent_dim,
-                "PoseModeBranch: posterior, latent decoder and prior must agree on latent_dim");
-  static_assert(Dec::pose_dim == Enc::pose_dim, "PoseModeBranch: decoder pose_dim != encoder pose_dim");
 
   static constexpr std::size_t pose_dim = Enc::pose_dim, content_dim = Enc::content_dim,
                                style_dim = Enc::style_dim, latent_dim = PostEnc::latent_dim;
-  static constexpr auto off = detail::offsets<Enc, PostEnc, LatDec, Dec>();
-  static constexpr std::size_t parameter_count = off[3] + nn::parameter_count_v<Dec>;
+  using code_type = latent_code_t<LatDec>;
+  // The prior comes last, so a prior without parameters leaves the paper model's layout (and its checkpoints) as is.
+  static constexpr auto off = detail::offsets<Enc, PostEnc, LatDec, Dec, Pr>();
+  static constexpr std::size_t parameter_count = off[4] + nn::parameter_count_v<Pr>;
 
   Enc encoder{};
   PostEnc posterior{};
@@ -50,12 +75,14 @@ struct PoseModeBranch {
     detail::describe_at(posterior, t, s, "posterior", off[1]);
     detail::describe_at(latent_decoder, t, s, "latent_decoder", off[2]);
     detail::describe_at(decoder, t, s, "decoder", off[3]);
+    detail::describe_at(prior, t, s, "prior", off[4]);
   }
   void initialize(T* p, T*, Rng& rng) const {
     detail::initialize_at(encoder, p, rng, off[0]);
     detail::initialize_at(posterior, p, rng, off[1]);
     detail::initialize_at(latent_decoder, p, rng, off[2]);
     detail::initialize_at(decoder, p, rng, off[3]);
+    detail::initialize_at(prior, p, rng, off[4]);
   }
 };
 

@@ -62,6 +62,7 @@ struct LossGradients {
   Tensor<T> prediction;                   ///< d total / d prediction (B, P, T)
   Tensor<T> rhythm;                       ///< d total / d G_r output (zero mode; empty in trans mode)
   Tensor<T> mu, logvar;                   ///< (B, L): the L_vae part (the reparameterisation's is added in backward)
+  Tensor<T> z;                            ///< (B, L): the divergence's gradient through the draw (empty: none)
   Tensor<T> recon_history, recon_future;  ///< L_reg
 };
 
@@ -82,6 +83,9 @@ struct FreeMo {
   using LatDec = std::remove_cvref_t<decltype(PoseBranch::latent_decoder)>;
   using Dec = std::remove_cvref_t<decltype(PoseBranch::decoder)>;
   using Gr = std::remove_cvref_t<decltype(RhythmBranch::generator)>;
+  using Pr = std::remove_cvref_t<decltype(PoseBranch::prior)>;
+  using Code = latent_code_t<LatDec>;
+  static constexpr bool prior_has_parameters = nn::parameter_count_v<Pr> != 0;
 
   PoseBranch pose{};
   RhythmBranch rhythm{};
@@ -93,7 +97,7 @@ struct FreeMo {
     typename LatDec::workspace_type lat, lat_rh, lat_rf;
     typename Dec::workspace_type dec, dec_rh, dec_rf;
     typename Gr::workspace_type gr;
-    DecoderCode<T> code, code_rh, code_rf, g_code, g_code_rh, g_code_rf;
+    Code code, code_rh, code_rf, g_code, g_code_rh, g_code_rf;
     Tensor<T> his_style, fut_style, eps, g_mu, g_logvar, g_z, g_mu2, g_logvar2, g_his_style, g_fut_style, g_e_his,
         g_e_fut, g_e_tmp;
   };
@@ -117,6 +121,7 @@ struct FreeMo {
   static Weights<T> post_w(Weights<T> w) { return w.at(PoseBranch::off[1], 0); }
   static Weights<T> lat_w(Weights<T> w) { return w.at(PoseBranch::off[2], 0); }
   static Weights<T> dec_w(Weights<T> w) { return w.at(PoseBranch::off[3], 0); }
+  static Weights<T> prior_w(Weights<T> w) { return w.at(PoseBranch::off[4], 0); }
   static Weights<T> gr_w(Weights<T> w) { return w.at(rhythm_offset, 0); }
 
   /// Forward of the training objective of one batch of `mode` windows; with `grads` (not null) also its backward,
@@ -126,9 +131,9 @@ struct FreeMo {
   LossTerms objective(const Context& ctx, Weights<T> w, Mode mode, const Window<T>& in, const LossOptions& opt,
                       std::uint64_t step, T* grads, Outputs<T>& out, Workspace& ws) const {
     forward_pass(ctx, w, mode, in, out, ws);
-    if (!grads) return loss(mode, in, out, opt, step, nullptr);
+    if (!grads) return loss(w, mode, in, out, opt, step, nullptr, nullptr);
     LossGradients<T> g;
-    const LossTerms L = loss(mode, in, out, opt, step, &g);
+    const LossTerms L = loss(w, mode, in, out, opt, step, &g, grads);
     backward_pass(w, mode, in, out, g, grads, ws);
     return L;
   }
@@ -188,11 +193,20 @@ struct FreeMo {
     dec.forward(ctx.child(10), dec_w(w), ws.code_rf, steps, out.recon_future, ws.dec_rf);
   }
 
-  /// Phase 2: the loss terms of a whole batch from its inputs and outputs (paper eq. 5-11, official HEAD
-  /// freeMo_dev.py L692-832) and, with `g`, the gradients of the weighted total with respect to the outputs.
-  /// Static: it needs no parameters.
+  /// Phase 2, for a prior without parameters: it needs none of the model's.
   static LossTerms loss(Mode mode, const Window<T>& in, const Outputs<T>& out, const LossOptions& opt,
-                        std::uint64_t step, LossGradients<T>* g) {
+                        std::uint64_t step, LossGradients<T>* g)
+    requires(!prior_has_parameters)
+  {
+    return FreeMo{}.loss(Weights<T>{}, mode, in, out, opt, step, g, nullptr);
+  }
+
+  /// Phase 2: the loss terms of a whole batch from its inputs and outputs (paper eq. 5-11, official HEAD
+  /// freeMo_dev.py L692-832) and, with `g`, the gradients of the weighted total with respect to the outputs. The
+  /// c = 1 L_vae is the prior's divergence (Prior::divergence); a prior with parameters reads them from `w` and,
+  /// with `grads` (the model's whole gradient buffer), ACCUMULATES its weighted parameter gradients there.
+  LossTerms loss(Weights<T> w, Mode mode, const Window<T>& in, const Outputs<T>& out, const LossOptions& opt,
+                 std::uint64_t step, LossGradients<T>* g, T* grads) const {
     opt.validate();
     const bool trans = mode == Mode::trans;
     LossTerms L;
@@ -212,7 +226,7 @@ struct FreeMo {
     if (trans) {
       const Tensor<T> mask = confidence_mask(in.confidence, in.future, opt.confidence_threshold);
       L.rec = nn::mse_loss(out.prediction, in.future, g ? &g->prediction : nullptr, &mask);
-      L.vae = gated_kl(out.mu, out.logvar, opt.kl_tolerance, g ? &g->mu : nullptr, g ? &g->logvar : nullptr);
+      L.vae = prior_divergence(w, out, opt, L.w_vae, g, grads);
     } else {
       L.rec = nn::mse_loss(out.prediction, in.future, g ? &g->prediction : nullptr, fp);
       L.vae = zero_latent_loss(out.mu, out.logvar, opt.zero_latent_form, g ? &g->mu : nullptr,
@@ -233,9 +247,39 @@ struct FreeMo {
     if (!trans) as_vector(g->rhythm) = as_vector(g->prediction) + wa * as_vector(g->rhythm);
     as_vector(g->mu) *= wv;
     as_vector(g->logvar) *= wv;
+    if (detail::holds_values(g->z)) as_vector(g->z) *= wv;
     as_vector(g->recon_history) *= wg;
     as_vector(g->recon_future) *= wg;
     return L;
+  }
+
+  /// The prior's divergence of one batch's posterior (c = 1 L_vae, unweighted) and its output gradients in g->mu,
+  /// g->logvar, g->z (unweighted; `loss` weights them); the prior's parameter gradients, weighted by `weight`, are
+  /// added into grads.
+  double prior_divergence(Weights<T> w, const Outputs<T>& out, const LossOptions& opt, double weight,
+                          LossGradients<T>* g, T* grads) const {
+    DivergenceGradients<T> dg;
+    DivergenceGradients<T>* gp = g ? &dg : nullptr;
+    double value = 0;
+    if constexpr (prior_has_parameters) {
+      AlignedVector<T> own;
+      if (g && grads) own.assign(nn::parameter_count_v<Pr>, T(0));
+      value = static_cast<double>(pose.prior.divergence(prior_w(w), out.mu, out.logvar, out.z,
+                                                        DivergenceOptions{opt.kl_tolerance}, gp,
+                                                        own.empty() ? nullptr : own.data()));
+      const T wt = static_cast<T>(weight);
+      for (std::size_t i = 0; i < own.size(); ++i) grads[PoseBranch::off[4] + i] += wt * own[i];
+    } else {
+      value = static_cast<double>(pose.prior.divergence(prior_w(w), out.mu, out.logvar, out.z,
+                                                        DivergenceOptions{opt.kl_tolerance}, gp, nullptr));
+    }
+    if (g) {
+      g->mu = std::move(dg.mu);
+      g->logvar = std::move(dg.logvar);
+      g->z = std::move(dg.z);
+      if (detail::holds_values(g->z)) require_same_shape("FreeMo::loss", "prior's gradient of z", g->z, "z", out.z);
+    }
+    return value;
   }
 
   /// Phase 3: the backward of one batch (or shard) from the output gradients `g` (rows matching `in`), after its
@@ -255,6 +299,7 @@ struct FreeMo {
     ws.g_mu = g.mu;
     ws.g_logvar = g.logvar;
     if (sampled) {
+      if (detail::holds_values(g.z)) as_vector(ws.g_z) += as_vector(g.z);
       nn::reparameterize_backward(out.mu, out.logvar, ws.eps, ws.g_z, &ws.g_mu2, &ws.g_logvar2);
       as_vector(ws.g_mu) += as_vector(ws.g_mu2);
       as_vector(ws.g_logvar) += as_vector(ws.g_logvar2);
@@ -283,7 +328,7 @@ struct FreeMo {
     Tensor<T> e, z;
     pose.encoder.forward(ctx, enc_w(w), previous, e, ws.enc_his);
     if (mode == Mode::trans && latent) {
-      pose.prior.sample(z, e.shape()[0], rng);
+      pose.prior.sample(prior_w(w), z, e.shape()[0], rng);
     } else {
       z = Tensor<T>::from_shape({e.shape()[0], latent_dim});
       z.fill(T(0));

@@ -25,6 +25,7 @@
 
 #include "freemo/core/random.hpp"
 #include "freemo/model/concepts.hpp"
+#include "freemo/model/losses.hpp"
 #include "freemo/model/parts.hpp"
 #include "freemo/nn/activation.hpp"
 #include "freemo/nn/conv1d.hpp"
@@ -401,15 +402,22 @@ struct LstmMotionDecoder {
 
 // ---- prior ----------------------------------------------------------------------------------------------------------
 
-/// z ~ N(0, I): the paper's prior (eq. 5); at inference the official code draws `randn_like(his_style)`.
+/// z ~ N(0, I): the paper's prior (eq. 5); at inference the official code draws `randn_like(his_style)`. Its
+/// divergence is the closed-form KL of N(mu, exp(logvar)) from N(0, I), mean over the batch, with the official
+/// tolerance gate (0 unless some sample's KL exceeds `options.tolerance`; official src/losses/losses.py KLLoss).
 template <std::size_t L, class T = float>
 struct StandardNormalPrior {
   using scalar_type = T;
   static constexpr std::size_t latent_dim = L;
   static std::string type_name() { return "StandardNormalPrior<" + std::to_string(L) + ">"; }
-  void sample(Tensor<T>& z, std::size_t batch, Rng& rng) const {
+  void sample(Weights<T>, Tensor<T>& z, std::size_t batch, Rng& rng) const {
     ensure_shape(z, {batch, L});
     for (auto& v : z) v = static_cast<T>(rng.normal());
+  }
+  T divergence(Weights<T>, const Tensor<T>& mu, const Tensor<T>& logvar, const Tensor<T>&,
+               const DivergenceOptions& options, DivergenceGradients<T>* g, T*) const {
+    if (g) g->z = Tensor<T>();
+    return gated_kl(mu, logvar, options.tolerance, g ? &g->mu : nullptr, g ? &g->logvar : nullptr);
   }
 };
 

@@ -76,6 +76,12 @@ void take_columns(const Tensor<T>& x, std::size_t first, std::size_t cols, Tenso
   as_matrix(out) = as_matrix(x).middleCols(static_cast<Eigen::Index>(first), static_cast<Eigen::Index>(cols));
 }
 
+/// Whether `t` holds values (an empty gradient, default-constructed, stands for zeros).
+template <class T>
+bool holds_values(const Tensor<T>& t) {
+  return t.dimension() != 0 && t.size() != 0;
+}
+
 /// A tensor of `shape` that is `g` when given, zeros when `g` is empty (the convention for absent gradients).
 template <class T>
 const Tensor<T>& or_zeros(const Tensor<T>& g, const Shape& shape, Tensor<T>& scratch) {

@@ -27,6 +27,7 @@
 #include <string>
 #include <thread>
 #include <tuple>
+#include <type_traits>
 #include <utility>
 #include <vector>
 
@@ -36,6 +37,7 @@
 #include "freemo/model/freemo.hpp"
 #include "freemo/motion/dataset.hpp"
 #include "freemo/optim/adam.hpp"
+#include "freemo/optim/policy.hpp"
 #include "freemo/optim/clip.hpp"
 #include "freemo/optim/schedule.hpp"
 
@@ -185,17 +187,34 @@ inline std::string describe_terms(const LossTerms& t) {
 
 }  // namespace train_detail
 
-/// Trains a FreeMo model (`Parameters<Net>`) on a Dataset's training split. Holds the optimiser state, the step
-/// count and the per-shard workspaces; the model and the dataset must outlive it.
-template <class Net>
+/// The paper's optimiser at a run's settings: Adam (TrainOptions::lr, beta1, beta2) with StepLR (lr_step, lr_gamma).
+template <class T>
+optim::AdamStepLR<T> paper_optimizer(const TrainOptions& o) {
+  o.validate();
+  return optim::AdamStepLR<T>(optim::AdamOptions{o.lr, o.beta1, o.beta2, 1e-8, 0.0, false},
+                              optim::StepSchedule{o.lr_step, o.lr_gamma});
+}
+
+/// Trains a FreeMo model (`Parameters<Net>`) on a Dataset's training split. Holds the optimiser (`Opt`, a policy of
+/// optim/policy.hpp's role; the paper's Adam + StepLR by default), the step count and the per-shard workspaces; the
+/// model and the dataset must outlive it.
+template <class Net, class Opt = optim::AdamStepLR<typename Net::scalar_type>>
 class Trainer {
+  static_assert(optim::check_optimizer<Opt, typename Net::scalar_type>(),
+                "Trainer<Net, Opt>: Opt must model freemo::optim::Optimizer (see the message above)");
+
  public:
   using T = typename Net::scalar_type;
+  using optimizer_type = Opt;
 
+  /// With the paper's optimiser at `options`' settings (or, for another policy, its default-constructed value).
   Trainer(Parameters<Net>& model, const motion::Dataset<T>& data, TrainOptions options)
-      : model_(model), data_(data), opt_(std::move(options)),
-        adam_(optim::AdamOptions{opt_.lr, opt_.beta1, opt_.beta2, 1e-8, 0.0, false}),
-        sched_(opt_.lr, opt_.lr_step > 0 ? opt_.lr_step : 1, opt_.lr_step > 0 ? opt_.lr_gamma : 1.0) {
+    requires(std::is_same_v<Opt, optim::AdamStepLR<T>> || std::default_initializable<Opt>)
+      : Trainer(model, data, options, default_optimizer(options)) {}
+
+  /// With a given optimiser (TrainOptions' lr, betas and lr schedule are then the optimiser's business).
+  Trainer(Parameters<Net>& model, const motion::Dataset<T>& data, TrainOptions options, Opt optimizer)
+      : model_(model), data_(data), opt_(std::move(options)), optim_(std::move(optimizer)) {
     opt_.validate();
     if (data_.dims() != Net::pose_dim)
       throw shape_error("Trainer: the dataset's poses have " + std::to_string(data_.dims()) + " dimensions, the model " +
@@ -220,8 +239,8 @@ class Trainer {
   [[nodiscard]] const TrainOptions& options() const { return opt_; }
   [[nodiscard]] std::uint64_t steps_done() const { return step_; }
   [[nodiscard]] std::size_t steps_per_epoch() const { return steps_per_epoch_; }
-  [[nodiscard]] double lr() const { return adam_.lr(); }
-  [[nodiscard]] const optim::Adam<T>& optimizer() const { return adam_; }
+  [[nodiscard]] double lr() const { return optim_.lr(); }
+  [[nodiscard]] const Opt& optimizer() const { return optim_; }
 
   /// The next step of the run: the batches of step `steps_done()` of its epoch plan (value_error when the training
   /// split lacks `batch` windows of either label).
@@ -251,7 +270,7 @@ class Trainer {
   StepReport step(const motion::Batch<T>& trans, const motion::Batch<T>& zero) {
     const std::uint64_t k = step_;
     StepReport r;
-    r.lr = adam_.lr();
+    r.lr = optim_.lr();
     std::tie(r.trans, r.zero) = run_both(trans, zero, k, k + 1, true);
     r.total = r.trans.total + r.zero.total;
     if (!train_detail::finite_terms(r.trans) || !train_detail::finite_terms(r.zero))
@@ -271,8 +290,7 @@ class Trainer {
     if (!std::isfinite(norm))
       throw non_finite_error("training step " + std::to_string(k + 1) + ": the gradient norm is not finite; the "
                              "model is left as it was before the step");
-    adam_.step(model_.parameters(), std::span<const T>(g));
-    if (opt_.lr_step > 0) sched_.step(adam_);
+    optim_.step(model_.parameters(), std::span<const T>(g));
     ++step_;
     r.step = step_;
     return r;
@@ -307,9 +325,9 @@ class Trainer {
     return v;
   }
 
-  /// The state a resumed run needs, as checkpoint tensors: "train.step", Adam's ("optim.*"), the learning rate.
+  /// The state a resumed run needs, as checkpoint tensors: "train.step" and the optimiser's own ("optim.*").
   [[nodiscard]] std::vector<io::StoredTensor> state_tensors() const {
-    std::vector<io::StoredTensor> out = io::optimizer_state(adam_);
+    std::vector<io::StoredTensor> out = optim_.state_tensors();
     out.push_back(io::StoredTensor::scalar_value("train.step", static_cast<double>(step_)));
     return out;
   }
@@ -319,19 +337,13 @@ class Trainer {
     bool found = false;
     for (const auto& x : ckpt.tensors) found = found || x.name == "train.step";
     if (!found) throw format_error("Trainer::restore: the checkpoint has no training state ('train.step')");
-    optim::Adam<T> adam = adam_;
-    io::restore_optimizer_state(adam, ckpt);
+    Opt restored = optim_;
+    restored.restore(ckpt);
     const std::uint64_t step = io::detail::read_count(ckpt, "train.step", "Trainer::restore");
-    if (adam.step_count() != step)
+    if (restored.step_count() != step)
       throw format_error("Trainer::restore: the checkpoint's step " + std::to_string(step) + " and its optimiser's " +
-                         std::to_string(adam.step_count()) + " differ");
-    // The scheduler's lr is a chain of products; replay it so the next decays are the uninterrupted run's.
-    optim::StepLR sched(opt_.lr, opt_.lr_step > 0 ? opt_.lr_step : 1, opt_.lr_step > 0 ? opt_.lr_gamma : 1.0);
-    if (opt_.lr_step > 0)
-      for (std::uint64_t i = 0; i < step; ++i) sched.step();
-    adam_ = std::move(adam);
-    sched_ = sched;
-    if (opt_.lr_step > 0) adam_.set_lr(sched_.lr());
+                         std::to_string(restored.step_count()) + " differ");
+    optim_ = std::move(restored);
     step_ = step;
     plan_.reset();
   }
@@ -343,6 +355,7 @@ class Trainer {
     std::vector<Window<T>> in;
     std::vector<AlignedVector<T>> grads;
     std::vector<LossGradients<T>> g;
+    AlignedVector<T> loss_grads;  ///< the loss's own parameter gradients (a prior with parameters); else empty
     std::size_t used = 0;  ///< shards whose gradient buffers the last backward filled
     std::size_t shards = 0, batch = 0;
     Window<T> whole;
@@ -412,17 +425,26 @@ class Trainer {
       ModeState& m = mode_[mi];
       const Mode mode = mi == 0 ? Mode::trans : Mode::zero;
       LossGradients<T> g;
+      // A prior with parameters adds their gradients from the loss (once per mode's whole batch) here.
+      T* loss_grads = nullptr;
+      if constexpr (Net::prior_has_parameters) {
+        if (backward) {
+          m.loss_grads.assign(Net::parameter_count, T(0));
+          loss_grads = m.loss_grads.data();
+        }
+      }
       if (m.shards == 1) {
-        L[mi] = Net::loss(mode, m.whole, m.out[0], opt_.loss, loss_step, backward ? &g : nullptr);
+        L[mi] = net.loss(wts, mode, m.whole, m.out[0], opt_.loss, loss_step, backward ? &g : nullptr, loss_grads);
       } else {
         Outputs<T> all;
         all.prediction = train_detail::concat<T>(m.out, &Outputs<T>::prediction, m.shards);
         all.rhythm = train_detail::concat<T>(m.out, &Outputs<T>::rhythm, m.shards);
         all.mu = train_detail::concat<T>(m.out, &Outputs<T>::mu, m.shards);
         all.logvar = train_detail::concat<T>(m.out, &Outputs<T>::logvar, m.shards);
+        all.z = train_detail::concat<T>(m.out, &Outputs<T>::z, m.shards);
         all.recon_history = train_detail::concat<T>(m.out, &Outputs<T>::recon_history, m.shards);
         all.recon_future = train_detail::concat<T>(m.out, &Outputs<T>::recon_future, m.shards);
-        L[mi] = Net::loss(mode, m.whole, all, opt_.loss, loss_step, backward ? &g : nullptr);
+        L[mi] = net.loss(wts, mode, m.whole, all, opt_.loss, loss_step, backward ? &g : nullptr, loss_grads);
       }
       finite = finite && train_detail::finite_terms(L[mi]);
       if (!backward) continue;
@@ -436,6 +458,7 @@ class Trainer {
         m.g[s].rhythm = train_detail::rows(g.rhythm, a, b);
         m.g[s].mu = train_detail::rows(g.mu, a, b);
         m.g[s].logvar = train_detail::rows(g.logvar, a, b);
+        m.g[s].z = train_detail::rows(g.z, a, b);
         m.g[s].recon_history = train_detail::rows(g.recon_history, a, b);
         m.g[s].recon_future = train_detail::rows(g.recon_future, a, b);
       }
@@ -454,7 +477,8 @@ class Trainer {
     return {L[0], L[1]};
   }
 
-  /// model gradients = sum of the shard buffers, c = 1 shards first, each in shard order (a fixed order).
+  /// model gradients = sum of the shard buffers, c = 1 shards first, each in shard order, then the loss's own
+  /// gradients of each mode (a fixed order).
   void sum_gradients() {
     std::span<T> g = model_.gradients();
     const std::size_t n = g.size(), parts = std::max<std::size_t>(1, opt_.threads);
@@ -466,14 +490,24 @@ class Trainer {
           const T* src = m->grads[s].data();
           for (std::size_t i = a; i < b; ++i) g[i] += src[i];
         }
+      if constexpr (Net::prior_has_parameters)
+        for (const ModeState* m : {&mode_[0], &mode_[1]})
+          if (m->used && m->loss_grads.size() == n)
+            for (std::size_t i = a; i < b; ++i) g[i] += m->loss_grads[i];
     });
   }
 
   Parameters<Net>& model_;
   const motion::Dataset<T>& data_;
   TrainOptions opt_;
-  optim::Adam<T> adam_;
-  optim::StepLR sched_;
+  static Opt default_optimizer(const TrainOptions& o) {
+    if constexpr (std::is_same_v<Opt, optim::AdamStepLR<T>>)
+      return paper_optimizer<T>(o);
+    else
+      return Opt{};
+  }
+
+  Opt optim_;
   std::uint64_t step_ = 0;
   std::size_t steps_per_epoch_ = 0;
   std::optional<motion::EpochPlan> plan_;
