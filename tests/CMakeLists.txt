@@ -107,6 +107,20 @@ freemo_compile_fail(not_a_layer "freemo layer contract: the type has no member `
 freemo_compile_fail(missing_backward "freemo layer contract: missing `void backward(")
 freemo_compile_fail(mixed_scalar "freemo::nn::Sequential: all layers must use the same scalar_type")
 freemo_compile_fail(gradcheck_float "freemo::nn::gradcheck runs in double precision")
+# The model's roles (include/freemo/model/concepts.hpp, optim/policy.hpp): each stops at the first missing member.
+freemo_compile_fail(motion_encoder_without_sizes
+                    "freemo MotionEncoder: missing `static constexpr std::size_t pose_dim, content_dim, style_dim`")
+freemo_compile_fail(posterior_without_backward "freemo PosteriorEncoder: missing `void backward(Weights<T>, T* grads")
+freemo_compile_fail(latent_decoder_without_reconstruct "freemo LatentDecoder: missing `void reconstruct(")
+freemo_compile_fail(motion_decoder_other_code
+                    "freemo MotionDecoder: missing `void forward(const Context&, Weights<T>, const Code& code")
+freemo_compile_fail(prior_without_divergence "freemo Prior: missing `T divergence(Weights<T>")
+freemo_compile_fail(prior_old_sample "freemo Prior: missing `void sample(Weights<T>, Tensor<T>& z")
+freemo_compile_fail(rhythm_generator_without_sizes
+                    "freemo RhythmGenerator: missing `static constexpr std::size_t audio_dim, pose_dim`")
+freemo_compile_fail(branch_latent_mismatch "PoseModeBranch: posterior, latent decoder and prior must agree on latent_dim")
+freemo_compile_fail(freemo_branches_swapped "freemo FreeMo: the pose-mode branch (first argument) needs")
+freemo_compile_fail(optimizer_without_restore "freemo Optimizer: missing `void restore(const io::Checkpoint&)`")
 
 # The positive control must build and run: proves the cases above fail for their own reason.
 add_executable(compile_ok_layer EXCLUDE_FROM_ALL compile_fail/layer_ok.cpp)
@@ -115,6 +129,14 @@ add_test(NAME compile_fail.control_builds COMMAND ${CMAKE_COMMAND} --build ${CMA
 set_tests_properties(compile_fail.control_builds PROPERTIES RESOURCE_LOCK freemo_build_tree FIXTURES_SETUP cf_control)
 add_test(NAME compile_fail.control_runs COMMAND compile_ok_layer)
 set_tests_properties(compile_fail.control_runs PROPERTIES FIXTURES_REQUIRED cf_control)
+add_executable(compile_ok_model_roles EXCLUDE_FROM_ALL compile_fail/model_roles_ok.cpp)
+target_link_libraries(compile_ok_model_roles PRIVATE freemo::freemo freemo_project_flags)
+add_test(NAME compile_fail.model_control_builds
+         COMMAND ${CMAKE_COMMAND} --build ${CMAKE_BINARY_DIR} --target compile_ok_model_roles)
+set_tests_properties(compile_fail.model_control_builds PROPERTIES RESOURCE_LOCK freemo_build_tree
+                     FIXTURES_SETUP cf_model_control)
+add_test(NAME compile_fail.model_control_runs COMMAND compile_ok_model_roles)
+set_tests_properties(compile_fail.model_control_runs PROPERTIES FIXTURES_REQUIRED cf_model_control)
 
 # ---- the installed package works for a project outside the kit ------------------------------------------------------
 # In the Release configuration only: the test installs the headers and builds a consumer with its own flags, so the

@@ -15,6 +15,9 @@
 #include <span>
 #include <string>
 #include <string_view>
+#include <tuple>
+#include <type_traits>
+#include <utility>
 #include <vector>
 
 #include "freemo/core/error.hpp"
@@ -25,9 +28,6 @@
 #include "freemo/nn/model.hpp"
 
 namespace freemo::model {
-
-/// The switch label of a window or chunk.
-enum class Mode { zero = 0, trans = 1 };
 
 /// One batch of training windows: M_{i-1}, M_i (B, P, T), the confidences of M_i (`confidence`) and of M_{i-1}
 /// (`history_confidence`; each empty: all ones; 0 marks a missing point, left out of the losses), the audio chunk of
@@ -66,12 +66,113 @@ struct LossGradients {
   Tensor<T> recon_history, recon_future;  ///< L_reg
 };
 
+// ---- the objective ---------------------------------------------------------------------------------------------
+
+/// A loss term of one's own, added to the paper's by PaperObjective<Term...>:
+///   static std::string name();                      its column in logs and progress
+///   double weight_at(std::uint64_t step) const;     its weight schedule (a LossWeight's `at` fits)
+///   bool applies(Mode) const;                       whether it is part of a mode's objective
+///   double value(Mode, const Window<T>&, const Outputs<T>&, LossGradients<T>* g) const
+///       its unweighted value over the whole batch; with `g`, WRITES its gradients with respect to the outputs it
+///       uses into g's members (prediction, rhythm, mu, logvar, z, recon_history, recon_future; the others stay
+///       empty, standing for zeros). The objective weights them and adds them to the paper terms' gradients.
+template <class L, class T>
+concept LossTerm = requires(const L& l, Mode mode, const Window<T>& in, const Outputs<T>& out, LossGradients<T>* g,
+                            std::uint64_t step) {
+  { L::name() } -> std::convertible_to<std::string>;
+  { l.weight_at(step) } -> std::convertible_to<double>;
+  { l.applies(mode) } -> std::convertible_to<bool>;
+  { l.value(mode, in, out, g) } -> std::convertible_to<double>;
+};
+
+/// The first member a loss term lacks, in one sentence.
+template <class L, class T>
+consteval bool check_loss_term() {
+  if constexpr (!requires { { L::name() } -> std::convertible_to<std::string>; }) {
+    static_assert(role_detail::always_false<L>, "freemo LossTerm: missing `static std::string name()`");
+    return false;
+  } else if constexpr (!requires(const L& l, std::uint64_t step) {
+                         { l.weight_at(step) } -> std::convertible_to<double>;
+                       }) {
+    static_assert(role_detail::always_false<L>, "freemo LossTerm: missing `double weight_at(std::uint64_t step) const`");
+    return false;
+  } else if constexpr (!requires(const L& l, Mode m) { { l.applies(m) } -> std::convertible_to<bool>; }) {
+    static_assert(role_detail::always_false<L>, "freemo LossTerm: missing `bool applies(Mode) const`");
+    return false;
+  } else if constexpr (!LossTerm<L, T>) {
+    static_assert(role_detail::always_false<L>,
+                  "freemo LossTerm: missing `double value(Mode, const Window<T>&, const Outputs<T>&, "
+                  "LossGradients<T>* g) const`");
+    return false;
+  } else {
+    return true;
+  }
+}
+
+/// The paper's objective (FreeMo::loss: L_rec, L_vae, L_r, L_reg and the velocity loss, paper eq. 5-11) plus the
+/// terms `Extra...` of one's own, in that order.
+template <class... Extra>
+struct PaperObjective {
+  std::tuple<Extra...> extra{};
+  /// ",+name" per extra term (part of the model's type name, so a checkpoint names the objective it was made with).
+  static std::string type_suffix() { return (std::string() + ... + (",+" + Extra::name())); }
+};
+
+/// Checks the two branches FreeMo composes (a PoseModeBranch and a RhythmicBranch, or types of one's own with the
+/// same members), stopping at the first missing piece.
 template <class PoseBranch, class RhythmBranch>
+consteval bool check_freemo() {
+  if constexpr (!requires {
+                  typename PoseBranch::scalar_type;
+                  PoseBranch::pose_dim;
+                  PoseBranch::content_dim;
+                  PoseBranch::style_dim;
+                  PoseBranch::latent_dim;
+                  PoseBranch::parameter_count;
+                  PoseBranch::off[4];
+                }) {
+    static_assert(role_detail::always_false<PoseBranch>,
+                  "freemo FreeMo: the pose-mode branch (first argument) needs scalar_type, pose_dim, content_dim, "
+                  "style_dim, latent_dim, parameter_count and the offsets `off[0..4]` (use PoseModeBranch<...>)");
+    return false;
+  } else if constexpr (!requires(const PoseBranch& p) {
+                         p.encoder;
+                         p.posterior;
+                         p.latent_decoder;
+                         p.decoder;
+                         p.prior;
+                       }) {
+    static_assert(role_detail::always_false<PoseBranch>,
+                  "freemo FreeMo: the pose-mode branch (first argument) needs the members encoder, posterior, "
+                  "latent_decoder, decoder and prior");
+    return false;
+  } else if constexpr (!requires(const RhythmBranch& r) {
+                         typename RhythmBranch::scalar_type;
+                         RhythmBranch::audio_dim;
+                         RhythmBranch::pose_dim;
+                         RhythmBranch::parameter_count;
+                         r.generator;
+                       }) {
+    static_assert(role_detail::always_false<RhythmBranch>,
+                  "freemo FreeMo: the rhythmic branch (second argument) needs scalar_type, audio_dim, pose_dim, "
+                  "parameter_count and the member `generator` (use RhythmicBranch<...>)");
+    return false;
+  } else if constexpr (!std::is_same_v<typename RhythmBranch::scalar_type, typename PoseBranch::scalar_type>) {
+    static_assert(role_detail::always_false<RhythmBranch>, "freemo FreeMo: both branches need one scalar_type");
+    return false;
+  } else if constexpr (RhythmBranch::pose_dim != PoseBranch::pose_dim) {
+    static_assert(role_detail::always_false<RhythmBranch>, "freemo FreeMo: the branches' pose_dim differ");
+    return false;
+  } else {
+    return true;
+  }
+}
+
+template <class PoseBranch, class RhythmBranch, class Objective = PaperObjective<>>
 struct FreeMo {
+  static_assert(check_freemo<PoseBranch, RhythmBranch>(), "FreeMo<PoseBranch, RhythmBranch>: see the message above");
   using scalar_type = typename PoseBranch::scalar_type;
   using T = scalar_type;
-  static_assert(std::is_same_v<typename RhythmBranch::scalar_type, T>, "FreeMo: both branches need one scalar_type");
-  static_assert(RhythmBranch::pose_dim == PoseBranch::pose_dim, "FreeMo: the branches' pose_dim differ");
   static constexpr std::size_t pose_dim = PoseBranch::pose_dim, audio_dim = RhythmBranch::audio_dim,
                                content_dim = PoseBranch::content_dim, style_dim = PoseBranch::style_dim,
                                latent_dim = PoseBranch::latent_dim;
@@ -89,6 +190,10 @@ struct FreeMo {
 
   PoseBranch pose{};
   RhythmBranch rhythm{};
+  Objective terms{};  ///< the objective's terms beyond the paper's (PaperObjective<Extra...>)
+  static_assert([]<class... E>(const PaperObjective<E...>*) { return (check_loss_term<E, T>() && ...); }(
+                    static_cast<const Objective*>(nullptr)),
+                "FreeMo: every extra term of the objective must model LossTerm (see the message above)");
 
   /// Per-call state of one objective or prediction call.
   struct Workspace {
@@ -104,7 +209,8 @@ struct FreeMo {
 
   static std::string type_name() {
     return std::string("FreeMo<") + nn::scalar_name<T>() + "," + nn::layer_type_name<Enc>() + "," + nn::layer_type_name<Post>() + "," +
-           nn::layer_type_name<LatDec>() + "," + nn::layer_type_name<Dec>() + "," + nn::layer_type_name<Gr>() + ">";
+           nn::layer_type_name<LatDec>() + "," + nn::layer_type_name<Dec>() + "," + nn::layer_type_name<Gr>() +
+           Objective::type_suffix() + ">";
   }
 
   void describe(ParameterTable& t, const Scope& s) const {
@@ -238,19 +344,54 @@ struct FreeMo {
     L.reg = static_cast<double>(nn::mse_loss(out.recon_history, in.history, g ? &g->recon_history : nullptr, hp)) +
             static_cast<double>(nn::mse_loss(out.recon_future, in.future, g ? &g->recon_future : nullptr, fp));
     L.total = L.w_rec * L.rec + L.w_vae * L.vae + L.w_rhythm * L.rhythm + L.w_reg * L.reg + L.w_velocity * L.velocity;
+    std::vector<std::pair<T, LossGradients<T>>> extra_g;  // the extra terms' weights and gradients
+    std::apply(
+        [&](const auto&... term) {
+          [[maybe_unused]] auto one = [&](const auto& t) {
+            if (!t.applies(mode)) return;
+            LossGradients<T> gt;
+            const double wt = t.weight_at(step), v = static_cast<double>(t.value(mode, in, out, g ? &gt : nullptr));
+            L.extra.push_back({std::decay_t<decltype(t)>::name(), v, wt, true});
+            L.total += wt * v;
+            if (g) extra_g.emplace_back(static_cast<T>(wt), std::move(gt));
+          };
+          (one(term), ...);
+        },
+        terms.extra);
     if (!g) return L;
     const T wr = static_cast<T>(L.w_rec), wv = static_cast<T>(L.w_vae), wa = static_cast<T>(L.w_rhythm),
             wg = static_cast<T>(L.w_reg), wl = static_cast<T>(L.w_velocity);
     // d total / d prediction; in zero mode the rhythm output also gets the prediction's gradient (prediction =
     // pose prediction + rhythm) plus its own L_r term.
     as_vector(g->prediction) = wr * as_vector(g->prediction) + wl * as_vector(g_vel);
+    for (auto& [wt, gt] : extra_g) add_scaled(g->prediction, gt.prediction, wt);
     if (!trans) as_vector(g->rhythm) = as_vector(g->prediction) + wa * as_vector(g->rhythm);
     as_vector(g->mu) *= wv;
     as_vector(g->logvar) *= wv;
     if (detail::holds_values(g->z)) as_vector(g->z) *= wv;
+    for (auto& [wt, gt] : extra_g) {
+      if (!trans) add_scaled(g->rhythm, gt.rhythm, wt);
+      add_scaled(g->mu, gt.mu, wt);
+      add_scaled(g->logvar, gt.logvar, wt);
+      add_scaled(g->z, gt.z, wt);
+      add_scaled(g->recon_history, gt.recon_history, wt);
+      add_scaled(g->recon_future, gt.recon_future, wt);
+    }
     as_vector(g->recon_history) *= wg;
     as_vector(g->recon_future) *= wg;
     return L;
+  }
+
+  /// dst += w src (src empty: nothing; dst empty: w src).
+  static void add_scaled(Tensor<T>& dst, const Tensor<T>& src, T w) {
+    if (!detail::holds_values(src)) return;
+    if (!detail::holds_values(dst)) {
+      dst = src;
+      as_vector(dst) *= w;
+      return;
+    }
+    require_same_shape("FreeMo::loss", "an extra term's gradient", src, "the output's", dst);
+    as_vector(dst) += w * as_vector(src);
   }
 
   /// The prior's divergence of one batch's posterior (c = 1 L_vae, unweighted) and its output gradients in g->mu,

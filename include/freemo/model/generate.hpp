@@ -18,6 +18,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <limits>
+#include <optional>
 #include <span>
 #include <string>
 #include <vector>
@@ -31,6 +32,7 @@
 #include "freemo/core/tensor.hpp"
 #include "freemo/model/freemo.hpp"
 #include "freemo/model/trained.hpp"
+#include "freemo/model/streaming_switch.hpp"
 #include "freemo/motion/normalize.hpp"
 
 namespace freemo::model {
@@ -220,17 +222,22 @@ Tensor<typename Net::scalar_type> generate(const Net& net, Weights<typename Net:
 
 /// Streaming generation: audio in, one second (T frames) of motion out as soon as its features are complete, the
 /// same numbers as `generate` on the whole signal (the features come from audio::MfccStream, which matches
-/// Mfcc::compute bit for bit). The switch codes are given ahead (a transcript, a manual string, Bernoulli draws).
-template <class Net>
+/// Mfcc::compute bit for bit). The switch codes come from `Detector` (streaming_switch.hpp): codes given ahead
+/// (FixedCodes: a transcript, a manual string, Bernoulli draws; a std::vector<int> converts to it), or a detector
+/// of one's own that decides each chunk from the audio received so far.
+template <class Net, class Detector = FixedCodes>
 class StreamingGenerator {
+  static_assert(check_streaming_switch_detector<Detector, typename Net::scalar_type>(),
+                "StreamingGenerator<Net, Detector>: see the message above");
+
  public:
   using T = typename Net::scalar_type;
   using Extractor = audio::Mfcc<T, double>;
 
   /// `mfcc` computes the model's features (the model's training preset); it and the model must outlive this.
   StreamingGenerator(const Net& net, Weights<T> w, const motion::NormStats<T>& stats, const Extractor& mfcc,
-                     std::vector<int> codes, const Tensor<T>& initial, const GenerateOptions& options = {})
-      : gen_(net, w, stats, initial, options), stream_(mfcc), codes_(std::move(codes)),
+                     Detector detector, const Tensor<T>& initial, const GenerateOptions& options = {})
+      : gen_(net, w, stats, initial, options), stream_(mfcc), detector_(std::move(detector)),
         coeffs_(mfcc.options().num_coefficients),
         rows_per_frame_(audio::feature_frames_per_motion_frame(mfcc.options(), options.fps)) {
     if (coeffs_ != Net::audio_dim)
@@ -241,10 +248,12 @@ class StreamingGenerator {
   /// Feeds samples ([-1, 1], at the features' rate) and returns the chunks they complete, each (samples, T, D).
   std::vector<Tensor<T>> push(std::span<const float> samples) {
     if (finished_) throw value_error("StreamingGenerator: push after finish");
+    detector_.observe(samples);
     stream_.push(samples, rows_);
     return emit(false);
   }
-  /// End of the speech: the chunks left (up to the number of codes), zero-padded past the signal's end.
+  /// End of the speech: the chunks left (up to the detector's limit, else those the features reach), zero-padded past
+  /// the signal's end.
   std::vector<Tensor<T>> finish() {
     if (finished_) throw value_error("StreamingGenerator: finish called twice");
     stream_.flush(rows_);
@@ -252,17 +261,21 @@ class StreamingGenerator {
     return emit(true);
   }
   [[nodiscard]] std::size_t chunks_done() const { return gen_.chunks_done(); }
+  [[nodiscard]] const Detector& detector() const { return detector_; }
 
  private:
   std::vector<Tensor<T>> emit(bool final) {
     std::vector<Tensor<T>> out;
     const std::size_t A = gen_.options().frames_per_chunk * rows_per_frame_;
-    while (gen_.chunks_done() < codes_.size()) {
+    const std::optional<std::size_t> limit = chunk_limit_of(detector_);
+    while (!limit || gen_.chunks_done() < *limit) {
       const std::size_t s = gen_.chunks_done(), have = rows_.size() / coeffs_;
       if (!final && first_ + have < (s + 1) * A) break;
-      out.push_back(gen_.next(generate_detail::audio_chunk(rows_.data(), first_, have, coeffs_, s, A,
-                                                           gen_.options().samples),
-                              codes_[s]));
+      if (final && !limit && first_ + have <= s * A) break;  // no feature row left for another chunk
+      const Tensor<T> audio =
+          generate_detail::audio_chunk(rows_.data(), first_, have, coeffs_, s, A, gen_.options().samples);
+      const int code = detector_.decide(s, std::span<const T>(audio.data(), coeffs_ * A), coeffs_);
+      out.push_back(gen_.next(audio, code));
       // Drop the rows of the chunk just made (later chunks start after them).
       const std::size_t drop = std::min(have, (s + 1) * A - first_);
       rows_.erase(rows_.begin(), rows_.begin() + static_cast<std::ptrdiff_t>(drop * coeffs_));
@@ -273,7 +286,7 @@ class StreamingGenerator {
 
   Generator<Net> gen_;
   audio::MfccStream<T, double> stream_;
-  std::vector<int> codes_;
+  Detector detector_;
   std::size_t coeffs_, rows_per_frame_;
   std::vector<T> rows_;      ///< feature rows not yet used, from row first_
   std::size_t first_ = 0;

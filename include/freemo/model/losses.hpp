@@ -28,6 +28,7 @@
 #include <cstdint>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "freemo/core/error.hpp"
 #include "freemo/core/tensor.hpp"
@@ -96,11 +97,44 @@ inline LossOptions head_loss_options() {
   return o;
 }
 
-/// The value of each term (unweighted), the weights used and the weighted total.
+/// The switch label of a window or chunk.
+enum class Mode { zero = 0, trans = 1 };
+
+/// One term of an objective as reported: its name in its mode, its unweighted value and the weight it had.
+struct NamedTerm {
+  std::string name;         ///< as the progress bar and `freemo train --log` call it ("rec", "kl", "latent", ...)
+  double value = 0;         ///< unweighted
+  double weight = 0;        ///< its weight at this step
+  bool log_weight = false;  ///< the log also reports the weight (the annealed ones)
+  bool shown = true;        ///< the progress bar shows it
+};
+
+/// The value of each term (unweighted), the weights used and the weighted total: the paper's five terms by name,
+/// then the terms an objective adds (PaperObjective's extra terms, freemo.hpp), in its order. Code that reports or
+/// averages terms goes through `list`, so a new term needs no change there.
 struct LossTerms {
   double rec = 0, vae = 0, rhythm = 0, reg = 0, velocity = 0;
   double w_rec = 0, w_vae = 0, w_rhythm = 0, w_reg = 0, w_velocity = 0;
   double total = 0;
+  std::vector<NamedTerm> extra;  ///< the objective's own terms that apply in this mode
+
+  /// Every term of a `mode` window: c = 1: rec, kl, reg, velocity; c = 0: rec, latent (L0), rhythm, reg,
+  /// velocity; then `extra`.
+  [[nodiscard]] std::vector<NamedTerm> list(Mode mode) const {
+    std::vector<NamedTerm> out;
+    if (mode == Mode::trans) {
+      out = {{"rec", rec, w_rec, false, true}, {"kl", vae, w_vae, true, true}, {"reg", reg, w_reg, false, false},
+             {"velocity", velocity, w_velocity, true, false}};
+    } else {
+      out = {{"rec", rec, w_rec, false, true},
+             {"latent", vae, w_vae, false, false},
+             {"rhythm", rhythm, w_rhythm, false, true},
+             {"reg", reg, w_reg, false, false},
+             {"velocity", velocity, w_velocity, false, false}};
+    }
+    out.insert(out.end(), extra.begin(), extra.end());
+    return out;
+  }
 };
 
 // ---- terms, each returning its value and writing its gradient(s) (nullptr skips) ----------------------------------

@@ -32,6 +32,7 @@
 #include <vector>
 
 #include "freemo/core/error.hpp"
+#include "freemo/core/progress.hpp"
 #include "freemo/core/random.hpp"
 #include "freemo/io/checkpoint.hpp"
 #include "freemo/model/freemo.hpp"
@@ -160,29 +161,43 @@ inline std::uint64_t derive(std::uint64_t seed, std::uint64_t a, std::uint64_t b
   return mix_seed(mix_seed(seed ^ (0x9e3779b97f4a7c15ULL * (a + 1))) ^ (0xbf58476d1ce4e5b9ULL * (b + 1)));
 }
 
+/// The mean of each term over a pass's batches (the weights, the same in every batch, from the first).
 inline LossTerms mean_terms(const std::vector<LossTerms>& v) {
   LossTerms m;
   if (v.empty()) return m;
+  m.extra = v[0].extra;
+  for (auto& e : m.extra) e.value = 0;
   for (const auto& t : v) {
     m.rec += t.rec, m.vae += t.vae, m.rhythm += t.rhythm, m.reg += t.reg, m.velocity += t.velocity;
     m.total += t.total;
+    for (std::size_t i = 0; i < m.extra.size() && i < t.extra.size(); ++i) m.extra[i].value += t.extra[i].value;
   }
   const double n = static_cast<double>(v.size());
   m.rec /= n, m.vae /= n, m.rhythm /= n, m.reg /= n, m.velocity /= n, m.total /= n;
+  for (auto& e : m.extra) e.value /= n;
   m.w_rec = v[0].w_rec, m.w_vae = v[0].w_vae, m.w_rhythm = v[0].w_rhythm, m.w_reg = v[0].w_reg;
   m.w_velocity = v[0].w_velocity;
   return m;
 }
 
-inline bool finite_terms(const LossTerms& t) {
-  return std::isfinite(t.rec) && std::isfinite(t.vae) && std::isfinite(t.rhythm) && std::isfinite(t.reg) &&
-         std::isfinite(t.velocity) && std::isfinite(t.total);
+inline bool finite_terms(const LossTerms& t, Mode mode) {
+  bool ok = std::isfinite(t.total);
+  for (const NamedTerm& n : t.list(mode)) ok = ok && std::isfinite(n.value);
+  return ok;
 }
 
-inline std::string describe_terms(const LossTerms& t) {
-  auto f = [](double v) { return std::to_string(v); };
-  return "rec " + f(t.rec) + ", vae " + f(t.vae) + ", rhythm " + f(t.rhythm) + ", reg " + f(t.reg) + ", velocity " +
-         f(t.velocity);
+inline std::string describe_terms(const LossTerms& t, Mode mode) {
+  std::string out;
+  for (const NamedTerm& n : t.list(mode)) out += (out.empty() ? "" : ", ") + n.name + " " + std::to_string(n.value);
+  return out;
+}
+
+/// "rec 0.1234 kl 0.123": the terms a progress bar shows.
+inline std::string progress_terms(const LossTerms& t, Mode mode) {
+  std::string out;
+  for (const NamedTerm& n : t.list(mode))
+    if (n.shown) out += (out.empty() ? "" : " ") + n.name + " " + ProgressBar::fixed(n.value, 4);
+  return out;
 }
 
 }  // namespace train_detail
@@ -273,10 +288,11 @@ class Trainer {
     r.lr = optim_.lr();
     std::tie(r.trans, r.zero) = run_both(trans, zero, k, k + 1, true);
     r.total = r.trans.total + r.zero.total;
-    if (!train_detail::finite_terms(r.trans) || !train_detail::finite_terms(r.zero))
+    if (!train_detail::finite_terms(r.trans, Mode::trans) || !train_detail::finite_terms(r.zero, Mode::zero))
       throw non_finite_error("training step " + std::to_string(k + 1) + ": the loss is not finite (c=1: " +
-                             train_detail::describe_terms(r.trans) + "; c=0: " +
-                             train_detail::describe_terms(r.zero) + "); the model is left as it was before the step");
+                             train_detail::describe_terms(r.trans, Mode::trans) + "; c=0: " +
+                             train_detail::describe_terms(r.zero, Mode::zero) +
+                             "); the model is left as it was before the step");
     sum_gradients();
     std::span<T> g = model_.gradients();
     double norm = 0;  // before clipping (clip_grad_norm measures it as it clips)
@@ -446,7 +462,7 @@ class Trainer {
         all.recon_future = train_detail::concat<T>(m.out, &Outputs<T>::recon_future, m.shards);
         L[mi] = net.loss(wts, mode, m.whole, all, opt_.loss, loss_step, backward ? &g : nullptr, loss_grads);
       }
-      finite = finite && train_detail::finite_terms(L[mi]);
+      finite = finite && train_detail::finite_terms(L[mi], mode);
       if (!backward) continue;
       if (m.shards == 1) {
         m.g[0] = std::move(g);
@@ -562,9 +578,8 @@ void run_training(Trainer<Net>& trainer, const RunOptions& options, const RunHoo
       if (hooks.save && ((options.checkpoint_every && r.step % options.checkpoint_every == 0) || last))
         hooks.save(r.step);
       bar.update(static_cast<std::size_t>(r.step),
-                 "loss " + ProgressBar::fixed(r.total, 4) + " (c=1 rec " + ProgressBar::fixed(r.trans.rec, 4) +
-                     " kl " + ProgressBar::fixed(r.trans.vae, 3) + " | c=0 rec " + ProgressBar::fixed(r.zero.rec, 4) +
-                     " r " + ProgressBar::fixed(r.zero.rhythm, 4) + ")" + val_text,
+                 "loss " + ProgressBar::fixed(r.total, 4) + " (c=1 " + train_detail::progress_terms(r.trans, Mode::trans) +
+                     " | c=0 " + train_detail::progress_terms(r.zero, Mode::zero) + ")" + val_text,
                  static_cast<std::size_t>(first));
     }
   } catch (...) {
