@@ -383,18 +383,19 @@ inline Checkpoint load_checkpoint(const std::filesystem::path& path) {
 
 // ---- model level ---------------------------------------------------------------------------------------------------
 
-/// A model's parameters (kind parameter) and buffers (kind buffer), by their state_dict names, as a Checkpoint.
+/// A model's parameters (kind parameter) and buffers (kind buffer), by their state_dict names, as a Checkpoint: any
+/// ParameterStore (an nn::Model, a model::Parameters of a whole FreeMo).
 /// `extra` tensors (optimiser state, ...) must have kind extra and names of their own.
 template <class Net>
-Checkpoint make_checkpoint(const nn::Model<Net>& model, std::map<std::string, std::string> metadata = {},
+Checkpoint make_checkpoint(const nn::ParameterStore<Net>& model, std::map<std::string, std::string> metadata = {},
                            std::vector<StoredTensor> extra = {}) {
-  using T = typename nn::Model<Net>::scalar_type;
-  Checkpoint ckpt{nn::Model<Net>::type_name(), std::move(metadata), {}};
+  using T = typename nn::ParameterStore<Net>::scalar_type;
+  Checkpoint ckpt{nn::ParameterStore<Net>::type_name(), std::move(metadata), {}};
   const auto& table = model.table();
   ckpt.tensors.reserve(table.parameters.size() + table.buffers.size() + extra.size());
   for (const auto& info : table.parameters)
     ckpt.tensors.push_back(StoredTensor::from(info.name, TensorKind::parameter, info.shape,
-                                              model.parameters().subspan(info.offset, info.size())));
+                                              std::span<const T>(model.parameters()).subspan(info.offset, info.size())));
   for (const auto& info : table.buffers)
     ckpt.tensors.push_back(StoredTensor::from(info.name, TensorKind::buffer, info.shape,
                                               std::span<const T>(model.buffers()).subspan(info.offset, info.size())));
@@ -408,7 +409,7 @@ Checkpoint make_checkpoint(const nn::Model<Net>& model, std::map<std::string, st
 
 /// Saves `model` (and `metadata`, `extra` tensors) to `path` atomically.
 template <class Net>
-void save(const nn::Model<Net>& model, const std::filesystem::path& path,
+void save(const nn::ParameterStore<Net>& model, const std::filesystem::path& path,
           std::map<std::string, std::string> metadata = {}, std::vector<StoredTensor> extra = {}) {
   save_checkpoint(path, make_checkpoint(model, std::move(metadata), std::move(extra)));
 }
@@ -417,10 +418,10 @@ void save(const nn::Model<Net>& model, const std::filesystem::path& path,
 /// model type, every parameter and buffer present with the same kind, shape and scalar type, nothing unknown (extra
 /// tensors are ignored). On any mismatch it throws format_error listing the problems and leaves `model` unchanged.
 template <class Net>
-void load_into(nn::Model<Net>& model, const Checkpoint& ckpt, std::string_view source = "(in memory)") {
-  using T = typename nn::Model<Net>::scalar_type;
+void load_into(nn::ParameterStore<Net>& model, const Checkpoint& ckpt, std::string_view source = "(in memory)") {
+  using T = typename nn::ParameterStore<Net>::scalar_type;
   const std::string where = "checkpoint '" + std::string(source) + "'";
-  const std::string type = nn::Model<Net>::type_name();
+  const std::string type = nn::ParameterStore<Net>::type_name();
   if (ckpt.model_type != type)
     throw format_error(where + " holds a model of type '" + ckpt.model_type + "', this model is '" + type + "'");
 
@@ -466,7 +467,7 @@ void load_into(nn::Model<Net>& model, const Checkpoint& ckpt, std::string_view s
 /// Loads the model saved at `path` into `model` (see load_into) and returns the whole checkpoint, so its metadata
 /// and extra tensors (optimiser state) can be used too.
 template <class Net>
-Checkpoint load(nn::Model<Net>& model, const std::filesystem::path& path) {
+Checkpoint load(nn::ParameterStore<Net>& model, const std::filesystem::path& path) {
   Checkpoint ckpt = load_checkpoint(path);
   load_into(model, ckpt, path.string());
   return ckpt;

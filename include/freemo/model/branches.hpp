@@ -63,6 +63,8 @@ struct PoseModeBranch {
   // The prior comes last, so a prior without parameters leaves the paper model's layout (and its checkpoints) as is.
   static constexpr auto off = detail::offsets<Enc, PostEnc, LatDec, Dec, Pr>();
   static constexpr std::size_t parameter_count = off[4] + nn::parameter_count_v<Pr>;
+  static constexpr auto boff = detail::buffer_offsets<Enc, PostEnc, LatDec, Dec, Pr>();
+  static constexpr std::size_t buffer_count = boff[4] + nn::buffer_count_v<Pr>;
 
   Enc encoder{};
   PostEnc posterior{};
@@ -71,18 +73,18 @@ struct PoseModeBranch {
   Pr prior{};
 
   void describe(ParameterTable& t, const Scope& s) const {
-    detail::describe_at(encoder, t, s, "encoder", off[0]);
-    detail::describe_at(posterior, t, s, "posterior", off[1]);
-    detail::describe_at(latent_decoder, t, s, "latent_decoder", off[2]);
-    detail::describe_at(decoder, t, s, "decoder", off[3]);
-    detail::describe_at(prior, t, s, "prior", off[4]);
+    detail::describe_at(encoder, t, s, "encoder", off[0], boff[0]);
+    detail::describe_at(posterior, t, s, "posterior", off[1], boff[1]);
+    detail::describe_at(latent_decoder, t, s, "latent_decoder", off[2], boff[2]);
+    detail::describe_at(decoder, t, s, "decoder", off[3], boff[3]);
+    detail::describe_at(prior, t, s, "prior", off[4], boff[4]);
   }
-  void initialize(T* p, T*, Rng& rng) const {
-    detail::initialize_at(encoder, p, rng, off[0]);
-    detail::initialize_at(posterior, p, rng, off[1]);
-    detail::initialize_at(latent_decoder, p, rng, off[2]);
-    detail::initialize_at(decoder, p, rng, off[3]);
-    detail::initialize_at(prior, p, rng, off[4]);
+  void initialize(T* p, T* b, Rng& rng) const {
+    detail::initialize_at(encoder, p, rng, off[0], b, boff[0]);
+    detail::initialize_at(posterior, p, rng, off[1], b, boff[1]);
+    detail::initialize_at(latent_decoder, p, rng, off[2], b, boff[2]);
+    detail::initialize_at(decoder, p, rng, off[3], b, boff[3]);
+    detail::initialize_at(prior, p, rng, off[4], b, boff[4]);
   }
 };
 
@@ -93,11 +95,12 @@ struct RhythmicBranch {
   using T = scalar_type;
   static constexpr std::size_t audio_dim = Gr::audio_dim, pose_dim = Gr::pose_dim;
   static constexpr std::size_t parameter_count = nn::parameter_count_v<Gr>;
+  static constexpr std::size_t buffer_count = nn::buffer_count_v<Gr>;
 
   Gr generator{};
 
-  void describe(ParameterTable& t, const Scope& s) const { detail::describe_at(generator, t, s, "generator", 0); }
-  void initialize(T* p, T*, Rng& rng) const { detail::initialize_at(generator, p, rng, 0); }
+  void describe(ParameterTable& t, const Scope& s) const { detail::describe_at(generator, t, s, "generator", 0, 0); }
+  void initialize(T* p, T* b, Rng& rng) const { detail::initialize_at(generator, p, rng, 0, b, 0); }
 };
 
 }  // namespace freemo::model

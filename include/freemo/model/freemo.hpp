@@ -9,6 +9,7 @@
 // The struct is const during forward and backward: all per-call state is in `Workspace`, so threads share it.
 #pragma once
 
+#include <array>
 #include <cstddef>
 #include <cstdint>
 #include <optional>
@@ -26,6 +27,7 @@
 #include "freemo/model/losses.hpp"
 #include "freemo/nn/loss.hpp"
 #include "freemo/nn/model.hpp"
+#include "freemo/nn/parameter_store.hpp"
 
 namespace freemo::model {
 
@@ -178,6 +180,15 @@ struct FreeMo {
                                latent_dim = PoseBranch::latent_dim;
   static constexpr std::size_t rhythm_offset = PoseBranch::parameter_count;
   static constexpr std::size_t parameter_count = PoseBranch::parameter_count + RhythmBranch::parameter_count;
+  /// Running statistics (BatchNorm inside any policy): the pose branch's, then the rhythm branch's.
+  static constexpr std::array<std::size_t, 5> pose_boff = [] {
+    if constexpr (requires { PoseBranch::boff; })
+      return PoseBranch::boff;
+    else
+      return std::array<std::size_t, 5>{};
+  }();
+  static constexpr std::size_t rhythm_buffer_offset = nn::buffer_count_v<PoseBranch>;
+  static constexpr std::size_t buffer_count = nn::buffer_count_v<PoseBranch> + nn::buffer_count_v<RhythmBranch>;
 
   using Enc = std::remove_cvref_t<decltype(PoseBranch::encoder)>;
   using Post = std::remove_cvref_t<decltype(PoseBranch::posterior)>;
@@ -214,21 +225,21 @@ struct FreeMo {
   }
 
   void describe(ParameterTable& t, const Scope& s) const {
-    pose.describe(t, s.child("pose", 0, 0));
-    rhythm.describe(t, s.child("rhythm", rhythm_offset, 0));
+    nn::describe_layer(pose, t, s.child("pose", 0, 0));
+    nn::describe_layer(rhythm, t, s.child("rhythm", rhythm_offset, rhythm_buffer_offset));
   }
-  void initialize(T* p, T*, Rng& rng) const {
-    pose.initialize(p, nullptr, rng);
-    rhythm.initialize(p + rhythm_offset, nullptr, rng);
+  void initialize(T* p, T* b, Rng& rng) const {
+    nn::initialize_layer(pose, p, b, rng);
+    nn::initialize_layer(rhythm, p + rhythm_offset, b ? b + rhythm_buffer_offset : nullptr, rng);
   }
 
-  // weights of each policy inside the model's buffer
-  static Weights<T> enc_w(Weights<T> w) { return w.at(PoseBranch::off[0], 0); }
-  static Weights<T> post_w(Weights<T> w) { return w.at(PoseBranch::off[1], 0); }
-  static Weights<T> lat_w(Weights<T> w) { return w.at(PoseBranch::off[2], 0); }
-  static Weights<T> dec_w(Weights<T> w) { return w.at(PoseBranch::off[3], 0); }
-  static Weights<T> prior_w(Weights<T> w) { return w.at(PoseBranch::off[4], 0); }
-  static Weights<T> gr_w(Weights<T> w) { return w.at(rhythm_offset, 0); }
+  // weights (parameters and running statistics) of each policy inside the model's memory
+  static Weights<T> enc_w(Weights<T> w) { return w.at(PoseBranch::off[0], pose_boff[0]); }
+  static Weights<T> post_w(Weights<T> w) { return w.at(PoseBranch::off[1], pose_boff[1]); }
+  static Weights<T> lat_w(Weights<T> w) { return w.at(PoseBranch::off[2], pose_boff[2]); }
+  static Weights<T> dec_w(Weights<T> w) { return w.at(PoseBranch::off[3], pose_boff[3]); }
+  static Weights<T> prior_w(Weights<T> w) { return w.at(PoseBranch::off[4], pose_boff[4]); }
+  static Weights<T> gr_w(Weights<T> w) { return w.at(rhythm_offset, rhythm_buffer_offset); }
 
   /// Forward of the training objective of one batch of `mode` windows; with `grads` (not null) also its backward,
   /// ACCUMULATING d(total)/d(parameters) into grads (parameter_count entries). `step` drives the annealed weights.
@@ -369,6 +380,9 @@ struct FreeMo {
     as_vector(g->mu) *= wv;
     as_vector(g->logvar) *= wv;
     if (detail::holds_values(g->z)) as_vector(g->z) *= wv;
+    as_vector(g->recon_history) *= wg;
+    as_vector(g->recon_future) *= wg;
+    // the extra terms' own gradients, after the paper terms' weights are applied (each has its own weight)
     for (auto& [wt, gt] : extra_g) {
       if (!trans) add_scaled(g->rhythm, gt.rhythm, wt);
       add_scaled(g->mu, gt.mu, wt);
@@ -377,8 +391,6 @@ struct FreeMo {
       add_scaled(g->recon_history, gt.recon_history, wt);
       add_scaled(g->recon_future, gt.recon_future, wt);
     }
-    as_vector(g->recon_history) *= wg;
-    as_vector(g->recon_future) *= wg;
     return L;
   }
 
@@ -485,59 +497,34 @@ struct FreeMo {
   }
 };
 
-/// A model description with its memory: parameters and gradients in one contiguous buffer each, named views from
-/// `table()` (the role of nn::Model for a network that is not a single-input layer). `objective` and `predict`
-/// through `weights()` are const and thread-safe with one Workspace per thread.
+/// A model with its memory: an nn::ParameterStore (the one owner of parameters, gradients and buffers, each one
+/// contiguous buffer with named views from `table()`; io/checkpoint.hpp saves and loads it) with span views by name
+/// and the training objective. `objective` and `predict` through `weights()` are const and thread-safe with one
+/// Workspace per thread.
 template <class Net>
-class Parameters {
+class Parameters : public nn::ParameterStore<Net> {
+  using Store = nn::ParameterStore<Net>;
+
  public:
   using T = typename Net::scalar_type;
   static constexpr std::size_t parameter_count = Net::parameter_count;
 
-  explicit Parameters(Net net = Net{}, std::uint64_t seed = 0)
-      : net_(std::move(net)), params_(parameter_count), grads_(parameter_count) {
-    net_.describe(table_, Scope{});
-    reinitialize(seed);
-  }
-  void reinitialize(std::uint64_t seed) {
-    Rng rng(seed);
-    net_.initialize(params_.data(), nullptr, rng);
-  }
-  [[nodiscard]] const Net& net() const { return net_; }
-  [[nodiscard]] const nn::ParameterTable& table() const { return table_; }
-  [[nodiscard]] std::span<T> parameters() { return params_; }
-  [[nodiscard]] std::span<const T> parameters() const { return params_; }
-  [[nodiscard]] std::span<T> gradients() { return grads_; }
-  [[nodiscard]] std::span<const T> gradients() const { return grads_; }
-  [[nodiscard]] Weights<T> weights() const { return Weights<T>{params_.data(), nullptr, nullptr}; }
-  void zero_grad() { std::fill(grads_.begin(), grads_.end(), T(0)); }
+  explicit Parameters(Net net = Net{}, std::uint64_t seed = 0) : Store(std::move(net), seed) {}
 
-  [[nodiscard]] std::span<T> parameter(std::string_view name) { return find(name, params_); }
+  [[nodiscard]] std::span<T> parameter(std::string_view name) { return this->parameter_view(name).values; }
   [[nodiscard]] std::span<const T> parameter(std::string_view name) const {
-    const auto& i = info(name);
-    return std::span<const T>(params_.data() + i.offset, i.size());
+    return this->parameter_view(name).values;
   }
-  [[nodiscard]] std::span<T> gradient(std::string_view name) { return find(name, grads_); }
-  [[nodiscard]] const nn::TensorInfo& info(std::string_view name) const {
-    for (const auto& i : table_.parameters)
-      if (i.name == name) return i;
-    throw value_error("no parameter named '" + std::string(name) + "' in " + Net::type_name());
-  }
+  [[nodiscard]] std::span<T> gradient(std::string_view name) { return this->gradient_view(name).values; }
+  [[nodiscard]] const nn::TensorInfo& info(std::string_view name) const { return *this->parameter_view(name).info; }
 
-  /// Objective with this model's gradients as the accumulator (`train`: gradients accumulate).
+  /// Objective with this model's gradients as the accumulator (`train`: gradients accumulate); a training-mode
+  /// context also updates the running statistics of any BatchNorm inside the policies.
   LossTerms train_objective(const Context& ctx, Mode mode, const Window<T>& in, const LossOptions& opt,
                             std::uint64_t step, Outputs<T>& out, typename Net::Workspace& ws) {
-    return net_.objective(ctx, weights(), mode, in, opt, step, grads_.data(), out, ws);
+    return this->net_.objective(ctx, ctx.training ? this->training_weights() : this->weights(), mode, in, opt, step,
+                                this->grads_.data(), out, ws);
   }
-
- private:
-  std::span<T> find(std::string_view name, AlignedVector<T>& buf) {
-    const auto& i = info(name);
-    return std::span<T>(buf.data() + i.offset, i.size());
-  }
-  Net net_;
-  AlignedVector<T> params_, grads_;
-  nn::ParameterTable table_;
 };
 
 }  // namespace freemo::model

@@ -33,7 +33,8 @@ nn::GradcheckResult check_objective_gradient(Parameters<Net>& model, Mode mode, 
   Outputs<double> out;
   typename Net::Workspace ws;
   model.zero_grad();
-  model.train_objective(ctx, mode, in, options, step, out, ws);
+  // The analytic gradient with the running statistics read, never written, as every evaluation below.
+  model.net().objective(ctx, model.weights(), mode, in, options, step, model.gradients().data(), out, ws);
 
   std::set<std::size_t> chosen;
   Rng pick(go.seed);
@@ -52,8 +53,8 @@ nn::GradcheckResult check_objective_gradient(Parameters<Net>& model, Mode mode, 
     for (std::size_t k = 0; k < idx.size(); ++k) params[idx[k]] = selected[k];
     Outputs<double> o;
     typename Net::Workspace w;
-    const LossTerms L = model.net().objective(ctx, nn::Weights<double>{params.data(), nullptr, nullptr}, mode, in,
-                                              options, step, nullptr, o, w);
+    const LossTerms L = model.net().objective(ctx, nn::Weights<double>{params.data(), model.buffers().data(), nullptr},
+                                              mode, in, options, step, nullptr, o, w);
     for (std::size_t k = 0; k < idx.size(); ++k) params[idx[k]] = x[k];
     return L.total;
   };

@@ -25,14 +25,29 @@ constexpr std::array<std::size_t, sizeof...(Ps)> offsets() {
   return out;
 }
 
-/// Names and initialises one member at `offset` under `name`.
+/// Exclusive prefix sums of the buffer (running statistics) counts of `Ps...`.
+template <class... Ps>
+constexpr std::array<std::size_t, sizeof...(Ps)> buffer_offsets() {
+  std::array<std::size_t, sizeof...(Ps)> counts{nn::buffer_count_v<Ps>...};
+  std::array<std::size_t, sizeof...(Ps)> out{};
+  std::size_t acc = 0;
+  for (std::size_t i = 0; i < sizeof...(Ps); ++i) {
+    out[i] = acc;
+    acc += counts[i];
+  }
+  return out;
+}
+
+/// Names and initialises one member at `offset` (and its buffers at `buffer_offset`) under `name`.
 template <class L>
-void describe_at(const L& layer, ParameterTable& table, const Scope& scope, const char* name, std::size_t offset) {
-  nn::describe_layer(layer, table, scope.child(name, offset, 0));
+void describe_at(const L& layer, ParameterTable& table, const Scope& scope, const char* name, std::size_t offset,
+                 std::size_t buffer_offset = 0) {
+  nn::describe_layer(layer, table, scope.child(name, offset, buffer_offset));
 }
 template <class L, class T>
-void initialize_at(const L& layer, T* params, Rng& rng, std::size_t offset) {
-  nn::initialize_layer(layer, params + offset, static_cast<T*>(nullptr), rng);
+void initialize_at(const L& layer, T* params, Rng& rng, std::size_t offset, T* buffers = nullptr,
+                   std::size_t buffer_offset = 0) {
+  nn::initialize_layer(layer, params + offset, buffers ? buffers + buffer_offset : nullptr, rng);
 }
 
 /// (B, C, T) -> (T, B, C).

@@ -306,6 +306,7 @@ class Trainer {
     if (!std::isfinite(norm))
       throw non_finite_error("training step " + std::to_string(k + 1) + ": the gradient norm is not finite; the "
                              "model is left as it was before the step");
+    if (Net::buffer_count != 0 && opt_.dropout) merge_running();  // the step succeeds: its statistics stay
     optim_.step(model_.parameters(), std::span<const T>(g));
     ++step_;
     r.step = step_;
@@ -372,6 +373,7 @@ class Trainer {
     std::vector<AlignedVector<T>> grads;
     std::vector<LossGradients<T>> g;
     AlignedVector<T> loss_grads;  ///< the loss's own parameter gradients (a prior with parameters); else empty
+    AlignedVector<T> running;     ///< the running statistics as this mode's first shard updates them
     std::size_t used = 0;  ///< shards whose gradient buffers the last backward filled
     std::size_t shards = 0, batch = 0;
     Window<T> whole;
@@ -425,6 +427,9 @@ class Trainer {
     const Net& net = model_.net();
     const Weights<T> wts = model_.weights();
     const std::size_t St = mode_[0].shards, tasks = St + mode_[1].shards;
+    const bool update_running = Net::buffer_count != 0 && backward && opt_.dropout;
+    if (update_running)
+      for (ModeState& m : mode_) m.running.assign(model_.buffers().begin(), model_.buffers().end());
     auto task = [&](std::size_t i) { return i < St ? std::pair<std::size_t, std::size_t>{0, i}
                                                    : std::pair<std::size_t, std::size_t>{1, i - St}; };
     train_detail::parallel_for(tasks, opt_.threads, [&](std::size_t i) {
@@ -433,7 +438,12 @@ class Trainer {
       const Mode mode = mi == 0 ? Mode::trans : Mode::zero;
       const Context ctx{backward && opt_.dropout,
                         train_detail::derive(opt_.seed, k, 0x44524f50ULL /* "DROP" */ + 2 * s + (mi == 0 ? 1 : 0))};
-      net.forward_pass(ctx, wts, mode, m.in[s], m.out[s], m.ws[s]);
+      // Running statistics (BatchNorm inside a policy): the first shard of each mode's batch updates a copy of the
+      // step's starting statistics (merge_running adds both updates), as torch's DataParallel keeps its first
+      // replica's; one writer per copy, so the result is the same at any thread count.
+      Weights<T> w = wts;
+      if (Net::buffer_count != 0 && ctx.training && s == 0) w.running = m.running.data();
+      net.forward_pass(ctx, w, mode, m.in[s], m.out[s], m.ws[s]);
     });
     LossTerms L[2];
     bool finite = true;
@@ -491,6 +501,15 @@ class Trainer {
       mode_[1].used = mode_[1].shards;
     }
     return {L[0], L[1]};
+  }
+
+  /// The step's running statistics: start + (c = 1 update - start) + (c = 0 update - start), in that order.
+  void merge_running() {
+    std::span<T> b = model_.buffers();
+    for (std::size_t i = 0; i < b.size(); ++i) {
+      const T start = b[i];
+      b[i] = start + (mode_[0].running[i] - start) + (mode_[1].running[i] - start);
+    }
   }
 
   /// model gradients = sum of the shard buffers, c = 1 shards first, each in shard order, then the loss's own

@@ -1,7 +1,6 @@
-// Model<Net>: a network description together with its memory. Parameters, their gradients and the running
-// statistics each live in ONE contiguous buffer, with named views from `table()`, so optimisers, gradient clipping
-// and checkpoints walk a single span. `forward` is const: a trained model is shared by threads, each passing its own
-// workspace.
+// Model<Net>: an nn layer together with its memory (a ParameterStore: parameters, gradients and running statistics,
+// each in ONE contiguous buffer with named views), and its forward and backward. `forward` is const: a trained model
+// is shared by threads, each passing its own workspace.
 #pragma once
 
 #include <algorithm>
@@ -13,97 +12,40 @@
 #include <vector>
 
 #include "freemo/nn/layer.hpp"
+#include "freemo/nn/parameter_store.hpp"
 
 namespace freemo::nn {
 
-/// A named tensor inside a model's memory, viewed in place.
-template <class T>
-struct TensorView {
-  const TensorInfo* info = nullptr;
-  std::span<T> values;
-};
-
 template <class Net>
-class Model {
+class Model : public ParameterStore<Net> {
   static_assert(check_layer<Net>(), "freemo::nn::Model: Net must satisfy freemo::nn::Layer");
+  using Store = ParameterStore<Net>;
 
  public:
-  using net_type = Net;
-  using scalar_type = typename Net::scalar_type;
-  using T = scalar_type;
+  using typename Store::scalar_type;
+  using typename Store::T;
   using workspace_type = workspace_t<Net>;
-  static constexpr std::size_t parameter_count = parameter_count_v<Net>;
-  static constexpr std::size_t buffer_count = buffer_count_v<Net>;
 
   /// Allocates the memory and initialises it as PyTorch would, from `seed`.
-  explicit Model(Net net = Net{}, std::uint64_t seed = 0)
-      : net_(std::move(net)), params_(parameter_count), grads_(parameter_count), buffers_(buffer_count) {
-    describe_layer(net_, table_, Scope{});
-    reinitialize(seed);
-  }
+  explicit Model(Net net = Net{}, std::uint64_t seed = 0) : Store(std::move(net), seed) {}
 
-  void reinitialize(std::uint64_t seed) {
-    Rng rng(seed);
-    initialize_layer(net_, params_.data(), buffers_.data(), rng);
-  }
-
-  [[nodiscard]] const Net& net() const { return net_; }
-  [[nodiscard]] static std::string type_name() { return layer_type_name<Net>(); }
-
-  [[nodiscard]] std::span<T> parameters() { return params_; }
-  [[nodiscard]] std::span<const T> parameters() const { return params_; }
-  [[nodiscard]] std::span<T> gradients() { return grads_; }
-  [[nodiscard]] std::span<const T> gradients() const { return grads_; }
-  [[nodiscard]] std::span<T> buffers() { return buffers_; }
-  [[nodiscard]] std::span<const T> buffers() const { return buffers_; }
-
-  /// Every parameter and buffer, by name, offset and shape.
-  [[nodiscard]] const ParameterTable& table() const { return table_; }
-
-  /// The parameter (or buffer) called `name`, or an error listing what exists.
-  [[nodiscard]] TensorView<T> parameter(std::string_view name) { return find<T>(name, params_, table_.parameters); }
-  [[nodiscard]] TensorView<const T> parameter(std::string_view name) const {
-    return find<const T>(name, params_, table_.parameters);
-  }
-  [[nodiscard]] TensorView<T> buffer(std::string_view name) { return find<T>(name, buffers_, table_.buffers); }
-  [[nodiscard]] TensorView<const T> buffer(std::string_view name) const {
-    return find<const T>(name, buffers_, table_.buffers);
-  }
-  [[nodiscard]] TensorView<T> gradient(std::string_view name) { return find<T>(name, grads_, table_.parameters); }
-
-  void zero_grad() { std::fill(grads_.begin(), grads_.end(), T(0)); }
-
-  /// Read-only weights: a forward with them never changes the model, in either mode.
-  [[nodiscard]] Weights<T> weights() const { return Weights<T>{params_.data(), buffers_.data(), nullptr}; }
-  /// Weights whose running statistics a training-mode forward updates (BatchNorm).
-  [[nodiscard]] Weights<T> training_weights() { return Weights<T>{params_.data(), buffers_.data(), buffers_.data()}; }
+  /// The parameter called `name`, or an error listing what exists (buffer(name) likewise).
+  [[nodiscard]] TensorView<T> parameter(std::string_view name) { return this->parameter_view(name); }
+  [[nodiscard]] TensorView<const T> parameter(std::string_view name) const { return this->parameter_view(name); }
+  [[nodiscard]] TensorView<T> gradient(std::string_view name) { return this->gradient_view(name); }
 
   /// y = net(x). Const and thread-safe with one workspace per thread; running statistics are left unchanged.
   void forward(const Context& ctx, const Tensor<T>& x, Tensor<T>& y, workspace_type& ws) const {
-    net_.forward(ctx, weights(), x, y, ws);
+    this->net_.forward(ctx, this->weights(), x, y, ws);
   }
   /// Training forward: as `forward`, and updates running statistics when `ctx.training`.
   void train_forward(const Context& ctx, const Tensor<T>& x, Tensor<T>& y, workspace_type& ws) {
-    net_.forward(ctx, ctx.training ? training_weights() : weights(), x, y, ws);
+    this->net_.forward(ctx, ctx.training ? this->training_weights() : this->weights(), x, y, ws);
   }
   /// Accumulates d(loss)/d(parameters) into `gradients()` and writes d(loss)/dx into `*gx` (when not null).
   void backward(const Tensor<T>& x, const Tensor<T>& y, const Tensor<T>& gy, Tensor<T>* gx, workspace_type& ws) {
-    net_.backward(weights(), grads_.data(), x, y, gy, gx, ws);
+    this->net_.backward(this->weights(), this->grads_.data(), x, y, gy, gx, ws);
   }
-
- private:
-  template <class V, class Buffer>
-  static TensorView<V> find(std::string_view name, Buffer& buffer, const std::vector<TensorInfo>& infos) {
-    for (const auto& info : infos)
-      if (info.name == name) return TensorView<V>{&info, std::span<V>(buffer.data() + info.offset, info.size())};
-    std::string known;
-    for (const auto& info : infos) known += (known.empty() ? "" : ", ") + info.name;
-    throw value_error("no tensor named '" + std::string(name) + "' in " + type_name() + " (it has: " + known + ")");
-  }
-
-  Net net_;
-  AlignedVector<T> params_, grads_, buffers_;
-  ParameterTable table_;
 };
 
 }  // namespace freemo::nn
