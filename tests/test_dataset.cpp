@@ -459,4 +459,42 @@ TEST_CASE("clip loading errors name the manifest line") {
   fs::remove_all(d);
 }
 
+namespace {
+/// A labeller of one's own, from the window's content: the first frame's x of point 4 plus the last frame's y; it
+/// counts its calls.
+struct ContentLabeller {
+  mutable std::size_t calls = 0;
+  static int rule(double v) { return v > 0 ? 1 : v < -0.5 ? -1 : 0; }
+  int label(const Tensor<double>& window, const Clip<double>& clip, const DatasetOptions& options) const {
+    REQUIRE(window.shape() == Shape{2 * options.window, clip.frames.shape()[1]});
+    ++calls;
+    return rule(window(0, 8) + window(2 * options.window - 1, 9));
+  }
+};
+}  // namespace
+
+TEST_CASE("a training labeller of one's own decides every window's label; auto_label is the default") {
+  const ContentLabeller mine;
+  const Dataset<double> d = Dataset<double>::load(load_manifest(fixtures / "manifest.txt"), {}, mine);
+  CHECK(mine.calls == d.windows(Split::train).size() + d.windows(Split::val).size() + d.windows(Split::test).size());
+  std::set<int> seen;
+  for (const Split s : {Split::train, Split::val, Split::test})
+    for (const auto& w : d.windows(s)) {
+      const auto& f = d.clips()[w.clip].frames;
+      CHECK(w.label == ContentLabeller::rule(f(w.start, 8) + f(w.start + 2 * d.options().window - 1, 9)));
+      seen.insert(w.label);
+    }
+  CHECK(seen.size() >= 2);
+  const Dataset<double>& official = fixture_dataset();
+  const Dataset<double> again = Dataset<double>::load(load_manifest(fixtures / "manifest.txt"), {}, AutoLabeller{});
+  REQUIRE(again.windows(Split::train).size() == official.windows(Split::train).size());
+  for (std::size_t i = 0; i < again.windows(Split::train).size(); ++i)
+    CHECK(again.windows(Split::train)[i].label == official.windows(Split::train)[i].label);
+  struct Wrong {
+    int label(const Tensor<double>&, const Clip<double>&, const DatasetOptions&) const { return 2; }
+  };
+  CHECK_THROWS_WITH_AS(Dataset<double>::load(load_manifest(fixtures / "manifest.txt"), {}, Wrong{}),
+                       doctest::Contains("labels are 1, 0 or -1"), value_error);
+}
+
 }  // namespace test_dataset

@@ -19,7 +19,9 @@
 //               frames; the real side is the split's ground-truth windows cut every 5 frames, the generated side
 //               windows cut every 25 frames), quality (the fixed classifier protocol freemo-quality-v2: the training
 //               split's real windows against as many of the row's windows as the ground truth has, 16 repeats;
-//               the rows of real motion, the random real window and the ground truth, show what real motion scores)
+//               the rows of real motion, the random real window and the ground truth, show what real motion scores);
+//               the metrics and their order are the benchmark metrics of the kit's registry (eval/registry.hpp),
+//               quality scored by its protocol v2 (eval_report.hpp)
 // Every row also gets the quality score's standard error and range over the repeats and the mean absolute velocity
 // and acceleration of its windows (motion_energy.hpp), in a second table; with --quality-views the quality of the
 // windows' mean poses alone and of their motion alone (window_views.hpp), which tells what the classifier goes by.
@@ -34,17 +36,16 @@
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
-#include <iomanip>
 #include <iostream>
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <optional>
-#include <sstream>
 #include <string>
 #include <vector>
 #include <xtensor/xview.hpp>
 
 #include "cli/command.hpp"
+#include "cli/eval_report.hpp"
 #include "cli/model_presets.hpp"
 #include "freemo/audio/audio_file.hpp"
 #include "freemo/audio/mfcc.hpp"
@@ -57,6 +58,7 @@
 #include "freemo/eval/motion_energy.hpp"
 #include "freemo/eval/motion_input.hpp"
 #include "freemo/eval/quality.hpp"
+#include "freemo/eval/registry.hpp"
 #include "freemo/eval/window_views.hpp"
 #include "freemo/io/atomic_file.hpp"
 #include "freemo/io/checkpoint.hpp"
@@ -64,9 +66,10 @@
 #include "freemo/model/checkpoint.hpp"
 #include "freemo/model/generate.hpp"
 #include "freemo/model/seam_smoothing.hpp"
-#include "freemo/model/switch.hpp"
+#include "freemo/model/switch_spec.hpp"
 #include "freemo/model/trained.hpp"
 #include "freemo/motion/dataset.hpp"
+#include "freemo/text/textgrid.hpp"
 
 namespace freemo::cli {
 
@@ -130,8 +133,6 @@ std::vector<Tensor<double>> generate_clips(const io::Checkpoint& ckpt, const std
   return out;
 }
 
-inline std::vector<std::size_t> arm_points() { return {2, 3, 4, 5, 6, 7}; }  // shoulders, elbows, wrists
-
 /// Windows of 25 frames every `stride` frames of (samples, frames, 108) or (frames, 108), as float.
 inline Tensor<float> windows(const Tensor<double>& x, std::size_t stride) {
   const Tensor<float> f = xt::cast<float>(x);
@@ -155,15 +156,7 @@ struct Row {
   std::string name, note;
   std::string file;                    ///< the stem of its --save-samples files
   std::vector<Tensor<double>> motion;  ///< per clip: (samples, frames, 108)
-  nlohmann::ordered_json result;
 };
-
-inline std::string fmt(const nlohmann::ordered_json& v, int digits = 4) {
-  if (v.is_null()) return "–";
-  std::ostringstream o;
-  o << std::setprecision(digits) << v.get<double>();
-  return o.str();
-}
 
 /// --save-samples: DIR/real_train_windows.npy (windows, 25, 108) and DIR/<row>.clip<i>.npy (samples, frames, 108),
 /// or (frames, 108) for the rows of one sequence (the ground truth, the velocity baselines), for every row and clip i
@@ -187,247 +180,334 @@ inline void save_samples(const std::filesystem::path& dir, const Tensor<float>& 
     }
 }
 
-inline std::string markdown(const nlohmann::ordered_json& j) {
-  std::ostringstream o;
-  o << "# freemo eval\n\n";
-  o << "- model: `" << j["model"].get<std::string>() << "`\n- manifest: `" << j["manifest"].get<std::string>()
-    << "`, split `" << j["split"].get<std::string>() << "`: " << j["clips"].size() << " clips\n- samples per clip: "
-    << j["samples"] << ", generation seed " << j["seed"] << ", metric seed " << j["metric_seed"] << "\n";
-  if (j["seams_smoothed"].get<bool>())
-    o << "- the generated rows' chunk seams smoothed as the official visualisation (draw_utils `smooth`)\n";
-  o << "- real training windows: " << j["real_train_windows"] << " (25 frames, every 5 frames)\n";
-  if (j.contains("samples_saved"))
-    o << "- every row's sequences saved in `" << j["samples_saved"].get<std::string>() << "` (--save-samples)\n";
-  for (const auto& c : j["clips"])
-    o << "- clip " << c["name"].get<std::string>() << ": " << c["frames"] << " frames, switch "
-      << c["switch"].get<std::string>() << " " << c["codes"].get<std::string>() << ", " << c["audio_beats"]
-      << " audio beats\n";
-  o << "\n| method | LVD ↓ | diversity | BeatAlign | FGD ↓ | quality (P(real)) | held-out acc. | quality, all windows (v1) |\n"
-       "|---|---:|---:|---:|---:|---:|---:|---:|\n";
-  for (const auto& r : j["rows"]) {
-    const auto get = [&](const char* k) { return r.contains(k) ? r[k] : nlohmann::ordered_json(); };
-    const auto q = r.contains("quality") ? r["quality"] : nlohmann::ordered_json::object();
-    const auto q1 = r.contains("quality_all_windows") ? r["quality_all_windows"] : nlohmann::ordered_json::object();
-    o << "| " << r["method"].get<std::string>() << " | " << fmt(get("lvd")) << " | " << fmt(get("diversity")) << " | "
-      << fmt(get("beat_align")) << " | " << fmt(get("fgd")) << " | "
-      << fmt(q.contains("score") ? q["score"] : nlohmann::ordered_json()) << " | "
-      << fmt(q.contains("heldout_accuracy") ? q["heldout_accuracy"] : nlohmann::ordered_json()) << " | "
-      << fmt(q1.contains("score") ? q1["score"] : nlohmann::ordered_json()) << " |\n";
-  }
-  o << "\nPer clip (LVD / diversity / BeatAlign):\n\n| method |";
-  for (const auto& c : j["clips"]) o << " " << c["name"].get<std::string>() << " |";
-  o << "\n|---|";
-  for (std::size_t i = 0; i < j["clips"].size(); ++i) o << "---|";
-  o << "\n";
-  for (const auto& r : j["rows"]) {
-    o << "| " << r["method"].get<std::string>() << " |";
-    for (const auto& pc : r["per_clip"])
-      o << " " << fmt(pc["lvd"]) << " / " << fmt(pc.contains("diversity") ? pc["diversity"] : nlohmann::ordered_json())
-        << " / " << fmt(pc["beat_align"]) << " |";
-    o << "\n";
-  }
-  const bool views = j["quality_views"].get<bool>();
-  o << "\nQuality in detail (freemo-quality-v2: the mean over the repeats, its standard error and the repeats' range)"
-       " and the motion of the windows the classifier sees (arm-and-hand points, per frame):\n\n"
-       "| method | quality | ± s.e. | repeats' range |";
-  if (views) o << " mean pose only | ± s.e. | motion only | ± s.e. |";
-  o << " mean abs. velocity | mean abs. acceleration |\n|---|---:|---:|---:|";
-  if (views) o << "---:|---:|---:|---:|";
-  o << "---:|---:|\n";
-  const auto& re = j["real_train_motion_energy"];
-  o << "| real training windows (the classifier's real side) | – | – | – |";
-  if (views) o << " – | – | – | – |";
-  o << " " << fmt(re["velocity"]) << " | " << fmt(re["acceleration"]) << " |\n";
-  for (const auto& r : j["rows"]) {
-    o << "| " << r["method"].get<std::string>() << " |";
-    if (r.contains("quality")) {
-      const auto& q = r["quality"];
-      o << " " << fmt(q["score"]) << " | " << fmt(q["score_se"], 2) << " | " << fmt(q["score_min"], 2) << " – "
-        << fmt(q["score_max"], 2) << " |";
-    } else {
-      o << " – | – | – |";
+/// The metrics of a row's sequences, per clip and averaged over the clips; a metric that does not apply to every
+/// clip (diversity of a row of one sequence) gets no average.
+inline void add_sequence_metrics(nlohmann::ordered_json& j, const Row& r, const std::vector<ClipInput>& clips,
+                                 const eval::BeatAlignOptions& bo) {
+  const std::vector<const eval::Metric*> metrics = row_metrics(eval::MetricScope::sequences);
+  std::vector<double> sum(metrics.size(), 0.0);
+  std::vector<std::size_t> count(metrics.size(), 0);
+  j["per_clip"] = nlohmann::ordered_json::array();
+  for (std::size_t i = 0; i < clips.size(); ++i) {
+    eval::MetricInputs in;
+    in.generated = &r.motion[i];
+    in.ground_truth = &clips[i].gt;
+    in.speech_beats = &clips[i].beats;
+    in.beat_align = bo;
+    nlohmann::ordered_json pc;
+    for (std::size_t k = 0; k < metrics.size(); ++k) {
+      if (eval::unmet_needs(metrics[k]->needs, in) != eval::MetricNeed::none) continue;
+      const double v = metrics[k]->evaluate(in);
+      pc[std::string(metrics[k]->name)] = v;
+      sum[k] += v;
+      ++count[k];
     }
-    if (views) {
-      if (r.contains("quality_views"))
-        for (const char* v : {"mean_pose", "motion"})
-          o << " " << fmt(r["quality_views"][v]["score"]) << " | " << fmt(r["quality_views"][v]["score_se"], 2) << " |";
-      else
-        o << " – | – | – | – |";
-    }
-    if (r.contains("motion_energy"))
-      o << " " << fmt(r["motion_energy"]["velocity"]) << " | " << fmt(r["motion_energy"]["acceleration"]) << " |\n";
-    else
-      o << " – | – |\n";
+    j["per_clip"].push_back(pc);
   }
-  o << "\nNotes:\n\n";
-  for (const auto& r : j["rows"])
-    if (r.contains("note")) o << "- " << r["method"].get<std::string>() << ": " << r["note"].get<std::string>() << "\n";
-  for (const auto& n : j["notes"]) o << "- " << n.get<std::string>() << "\n";
-  return o.str();
+  for (std::size_t k = 0; k < metrics.size(); ++k)
+    if (count[k] == clips.size()) j[std::string(metrics[k]->name)] = sum[k] / double(clips.size());
 }
 
-inline int run(const Settings& s) {
-  namespace fs = std::filesystem;
-  const std::string ext = fs::path(s.output).extension().string();
+/// What every row is scored against.
+struct Scoring {
+  const Tensor<float>& real;     ///< the training split's real windows (25 frames, every 5)
+  eval::FgdAutoencoder<> ae;     ///< trained on `real` by the fixed protocol
+  Tensor<float> gt_windows;      ///< the split's ground-truth windows, every 5 frames: FGD's real side
+  std::size_t quality_count = 0;  ///< the quality protocol's window count: the ground truth's windows every 25
+  Tensor<float> real_mean_pose, real_motion;  ///< --quality-views: the two views of `real`
+  eval::BeatAlignOptions beat_align;
+};
+
+/// The row's windows of 25 frames, every 25 frames, of all the clips.
+inline Tensor<float> row_windows(const Row& r) {
+  std::vector<Tensor<float>> parts;
+  for (const Tensor<double>& m : r.motion) parts.push_back(windows(m, 25));
+  return join(parts);
+}
+
+/// The metrics of the row's windows (FGD): against the split's ground-truth windows; a distribution needs at least
+/// 2 windows on each side.
+inline void add_window_metrics(nlohmann::ordered_json& j, const Tensor<float>& w, const Scoring& sc) {
+  if (w.shape()[0] < 2 || sc.gt_windows.shape()[0] < 2) return;
+  eval::MetricInputs in;
+  in.generated_windows = &w;
+  in.real_windows = &sc.gt_windows;
+  in.fgd_encoder = &sc.ae;
+  for (const eval::Metric* m : row_metrics(eval::MetricScope::windows))
+    if (eval::unmet_needs(m->needs, in) == eval::MetricNeed::none) j[std::string(m->name)] = m->evaluate(in);
+}
+
+/// --quality-views: the quality of the windows' mean poses alone and of their motion alone.
+inline nlohmann::ordered_json quality_views(const Tensor<float>& w, const Scoring& sc, const Settings& s,
+                                            const eval::QualityTrainOptions& qo) {
+  const auto view = [&](const Tensor<float>& r, const Tensor<float>& g) {
+    const eval::QualityAtCountResult v =
+        eval::QualityClassifier<>::evaluate_at_count(r, g, sc.quality_count, s.quality_repeats, qo);
+    return nlohmann::ordered_json{{"score", v.score}, {"score_se", v.score_se}};
+  };
+  return {{"mean_pose", view(sc.real_mean_pose, eval::mean_pose_windows(w))},
+          {"motion", view(sc.real_motion, eval::motion_windows(w))}};
+}
+
+/// Quality: v2 (the table), every row at the ground truth's window count, --quality-repeats times; v1 on all the
+/// row's windows.
+inline void add_quality(nlohmann::ordered_json& j, const Tensor<float>& w, const Scoring& sc, const Settings& s) {
+  const std::size_t count = sc.quality_count;
+  if (!(w.shape()[0] >= count && count >= 4 && sc.real.shape()[0] >= 4)) {
+    j["quality_skipped"] = "the protocol needs at least " + std::to_string(std::max<std::size_t>(4, count)) +
+                           " windows of 25 frames on the row's side and 4 real ones (this row " +
+                           std::to_string(w.shape()[0]) + ", real " + std::to_string(sc.real.shape()[0]) + ")";
+    return;
+  }
+  eval::QualityTrainOptions qo;
+  qo.seed = s.metric_seed;
+  const eval::QualityAtCountResult q =
+      eval::QualityClassifier<>::evaluate_at_count(sc.real, w, count, s.quality_repeats, qo);
+  const eval::QualityResult all = eval::QualityClassifier<>::evaluate(sc.real, w, qo);
+  j["quality"] = {{"protocol", eval::quality_at_count_protocol_name}, {"score", q.score},
+                  {"score_min", q.score_min}, {"score_max", q.score_max},
+                  {"heldout_accuracy", q.heldout_accuracy}, {"windows", q.count}, {"repeats", q.repeats}};
+  j["quality"]["score_se"] = q.score_se;
+  j["quality_all_windows"] = {{"protocol", eval::quality_protocol_name}, {"score", all.score},
+                              {"heldout_accuracy", all.heldout_accuracy},
+                              {"heldout_generated", all.heldout_generated}};
+  if (s.quality_views) j["quality_views"] = quality_views(w, sc, s, qo);
+}
+
+/// One row of the report: its metrics, the motion energy of its windows, its note.
+inline nlohmann::ordered_json row_report(const Row& r, const std::vector<ClipInput>& clips, const Scoring& sc,
+                                         const Settings& s) {
+  nlohmann::ordered_json j;
+  j["method"] = r.name;
+  add_sequence_metrics(j, r, clips, sc.beat_align);
+  const Tensor<float> w = row_windows(r);
+  j["windows"] = w.shape()[0];
+  if (w.shape()[0] > 0) {
+    const eval::MotionEnergy energy = eval::motion_energy(eval::select_points(w, eval::arm_hand_points()));
+    j["motion_energy"] = {{"velocity", energy.velocity}, {"acceleration", energy.acceleration}};
+  }
+  add_window_metrics(j, w, sc);
+  add_quality(j, w, sc, s);
+  if (!r.note.empty()) j["note"] = r.note;
+  return j;
+}
+
+inline model::SwitchSource switch_source() { return {.command = "eval", .option = "--switch-rate"}; }
+
+/// The switch codes of clips without a TextGrid: the prosody rule, at --switch-rate when it is > 0.
+inline model::SwitchSpec prosody_spec(const Settings& s) {
+  return model::prosody_switch_spec(s.switch_rate, switch_source(), /*zero_is_median=*/true);
+}
+
+/// The split to evaluate, once the options are checked (before any work).
+inline motion::Split checked_options(const Settings& s) {
+  const std::string ext = std::filesystem::path(s.output).extension().string();
   if (ext != ".md" && ext != ".json") throw value_error("eval: -o must end in .md or .json, got '" + s.output + "'");
   if (s.samples == 0) throw value_error("eval: --samples must be positive");
   if (s.quality_repeats == 0) throw value_error("eval: --quality-repeats must be positive");
-  if (!(s.switch_rate >= 0 && s.switch_rate <= 1)) throw value_error("eval: --switch-rate must be in [0, 1]");
+  prosody_spec(s);  // refuses a --switch-rate outside [0, 1]
   const std::optional<motion::Split> split = motion::parse_split(s.split);
   if (!split) throw value_error("eval: unknown --split '" + s.split + "' (train, val or test)");
-  if (!s.save_samples.empty()) make_samples_folder(s.save_samples);  // before the long part
+  return *split;
+}
 
-  const io::Checkpoint ckpt = io::load_checkpoint(s.model);
-  const model::ModelCard<float> card = model::model_card<float>(ckpt, s.model);
-  struct Extra {
-    std::string name, path, note, file;
-  };
-  std::vector<Extra> ablations;
-  if (!s.no_rhythm.empty())
-    ablations.push_back(
-        {"FreeMo without L_r (ablation)", s.no_rhythm, "the model of --ablation-no-rhythm", "no_rhythm"});
-  if (!s.no_reg.empty())
-    ablations.push_back({"FreeMo without L_reg (ablation)", s.no_reg, "the model of --ablation-no-reg", "no_reg"});
-  std::vector<io::Checkpoint> ablation_ckpts;
-  for (const auto& a : ablations) ablation_ckpts.push_back(io::load_checkpoint(a.path));
+/// A trained model whose sequences make a row (the ablations of paper Table 5).
+struct ExtraModel {
+  std::string name, path, note, file;
+  io::Checkpoint ckpt;
+};
+
+/// The models of the rows besides FreeMo's: the ablations and the deterministic regression baseline.
+struct ExtraModels {
+  std::vector<ExtraModel> ablations;
   std::optional<io::Checkpoint> regression;
+};
+
+inline ExtraModels load_extra_models(const Settings& s) {
+  ExtraModels x;
+  if (!s.no_rhythm.empty())
+    x.ablations.push_back({"FreeMo without L_r (ablation)", s.no_rhythm, "the model of --ablation-no-rhythm",
+                           "no_rhythm", {}});
+  if (!s.no_reg.empty())
+    x.ablations.push_back(
+        {"FreeMo without L_reg (ablation)", s.no_reg, "the model of --ablation-no-reg", "no_reg", {}});
+  for (ExtraModel& a : x.ablations) a.ckpt = io::load_checkpoint(a.path);
   if (!s.regression.empty()) {
-    regression = io::load_checkpoint(s.regression);
-    if (model::model_card<float>(*regression, s.regression).latent)
+    x.regression = io::load_checkpoint(s.regression);
+    if (model::model_card<float>(*x.regression, s.regression).latent)
       throw value_error("eval: --regression '" + s.regression + "' was trained with its VAE; the deterministic "
                         "regression baseline is a model trained with `freemo train --no-vae`");
   }
+  return x;
+}
 
-  // The clips: ground truth in localised units at the model's frame rate.
+/// The points missing in every frame of a clip (confidence 0 throughout).
+inline std::vector<std::size_t> missing_throughout(const motion::Clip<float>& c) {
+  std::vector<std::size_t> missing;
+  const std::size_t frames = c.frames.shape()[0], points = c.frames.shape()[1] / 2;
+  for (std::size_t p = 0; p < points; ++p) {
+    bool seen = false;
+    for (std::size_t f = 0; f < frames && !seen; ++f) seen = c.confidence(f, 2 * p) > 0;
+    if (!seen) missing.push_back(p);
+  }
+  return missing;
+}
+
+/// The clip's switch codes: the keyword rule when a .TextGrid lies next to the audio, else `prosody`.
+inline void set_switch_codes(ClipInput& in, const audio::Audio& sound, const model::SwitchSpec& prosody) {
+  const std::size_t n = model::chunks_for_duration(sound.duration());
+  if (n == 0) throw value_error("eval: '" + in.audio.string() + "' holds no samples");
+  std::filesystem::path tg = in.audio;
+  tg.replace_extension(".TextGrid");
+  std::optional<text::TextGrid> words;
+  if (std::filesystem::exists(tg)) words = text::read_textgrid(tg);
+  const model::SwitchSpec spec = words ? model::default_switch_spec(true) : prosody;
+  in.codes = model::switch_codes(spec, {.chunks = n, .speech = &sound, .words = words ? &*words : nullptr},
+                                 switch_source());
+  in.switch_what = words ? spec.what + " (" + tg.filename().string() + ")" : spec.what;
+}
+
+/// One clip of the evaluated split: its ground truth, the points it lacks, its switch codes, its speech's beats.
+inline ClipInput clip_input(std::string name, const std::filesystem::path& audio_path, const motion::Clip<float>& c,
+                            const Tensor<double>& gt, const audio::MfccOptions& features,
+                            const model::SwitchSpec& prosody) {
+  ClipInput in;
+  in.name = std::move(name);
+  in.audio = audio_path;
+  in.gt = gt;
+  in.missing = missing_throughout(c);
+  audio::ReadOptions ro;
+  ro.sample_rate = features.sample_rate;
+  set_switch_codes(in, audio::read_audio(audio_path, ro), prosody);
+  in.beats = eval::audio_beats<float>(audio::read_audio(audio_path).samples);
+  return in;
+}
+
+/// The evaluated split's clips and the training split's real windows (25 frames, every 5).
+struct EvalData {
+  std::vector<ClipInput> clips;
+  Tensor<float> real;
+};
+
+/// The manifest's clips of `split` and of the training split: ground truth in localised units at the model's rate.
+inline EvalData load_clips(const Settings& s, motion::Split split, const model::ModelCard<float>& card) {
   const motion::Manifest manifest = motion::load_manifest(s.manifest);
   const std::vector<motion::Split> splits = motion::assign_splits(manifest);
   motion::DatasetOptions dopt;
   dopt.fps = card.fps;
   dopt.features = card.feature_options();
   const audio::Mfcc<float> mfcc(dopt.features, audio::FftRigor::estimate);
-  std::vector<ClipInput> clips;
+  const model::SwitchSpec prosody = prosody_spec(s);
+  EvalData d;
   std::vector<Tensor<float>> train_windows;
   for (std::size_t i = 0; i < manifest.clips.size(); ++i) {
-    if (splits[i] != *split && splits[i] != motion::Split::train) continue;
+    if (splits[i] != split && splits[i] != motion::Split::train) continue;
     const motion::ManifestEntry& e = manifest.clips[i];
     const motion::Clip<float> c = motion::load_clip<float>(e.audio, e.motion, dopt, mfcc, manifest.where(e));
     const Tensor<double> gt = xt::cast<double>(c.frames);
     if (splits[i] == motion::Split::train) {
       if (gt.shape()[0] >= 25) train_windows.push_back(windows(gt, 5));
-      if (*split != motion::Split::train) continue;
+      if (split != motion::Split::train) continue;
     }
-    ClipInput in;
-    in.name = manifest.where(e);
-    in.audio = e.audio;
-    in.gt = gt;
-    for (std::size_t p = 0; p < gt.shape()[1] / 2; ++p) {
-      bool seen = false;
-      for (std::size_t f = 0; f < gt.shape()[0] && !seen; ++f) seen = c.confidence(f, 2 * p) > 0;
-      if (!seen) in.missing.push_back(p);
-    }
-    audio::ReadOptions ro;
-    ro.sample_rate = dopt.features.sample_rate;
-    const audio::Audio sound = audio::read_audio(e.audio, ro);
-    const std::size_t n = model::chunks_for_duration(sound.duration());
-    if (n == 0) throw value_error("eval: '" + e.audio.string() + "' holds no samples");
-    fs::path tg = e.audio;
-    tg.replace_extension(".TextGrid");
-    if (fs::exists(tg)) {
-      in.codes = model::KeywordSwitch::from_file(tg.string()).codes(n);
-      in.switch_what = "keyword (" + tg.filename().string() + ")";
-    } else {
-      model::ProsodySwitchOptions po;
-      po.rate = s.switch_rate;
-      in.codes = model::ProsodySwitch<float>(sound, po).codes(n);
-      in.switch_what = s.switch_rate > 0 ? "prosody at rate " + std::to_string(s.switch_rate) : "prosody";
-    }
-    in.beats = eval::audio_beats<float>(audio::read_audio(e.audio).samples);
-    clips.push_back(std::move(in));
+    d.clips.push_back(clip_input(manifest.where(e), e.audio, c, gt, dopt.features, prosody));
   }
-  if (clips.empty()) throw value_error("eval: '" + s.manifest + "' has no clip in the " + s.split + " split");
+  if (d.clips.empty()) throw value_error("eval: '" + s.manifest + "' has no clip in the " + s.split + " split");
   if (train_windows.empty())
     throw value_error("eval: '" + s.manifest + "' has no training clip of 25 frames or more: the FGD autoencoder, the "
                       "quality classifier and the random-window baseline need the real training windows");
-  const Tensor<float> real = join(train_windows);
-  const Tensor<double> real_d = xt::cast<double>(real);
+  d.real = join(train_windows);
+  return d;
+}
 
-  const std::size_t models = 2 + ablations.size() + (regression ? 1 : 0);
-  const std::size_t jobs = clips.size() * models + 5 + models;
-  ProgressBar bar("eval", jobs, "jobs/s", !s.no_progress);
+/// The progress bar over the run's jobs: each clip a model generates, the FGD autoencoder, each row's metrics.
+struct Progress {
+  ProgressBar bar;
   std::size_t done = 0;
-  auto tick = [&](const std::string& what) { bar.update(++done, what); };
+  void tick(const std::string& what) { bar.update(++done, what); }
+};
 
-  std::vector<Row> rows;
-  auto gen = [&](const io::Checkpoint& c, const std::string& path, bool zero) {
-    const model::ModelCard<float> k = model::model_card<float>(c, path);
-    for (const ClipInput& clip : clips)
-      for (std::size_t p : k.absent_points)
-        if (std::find(clip.missing.begin(), clip.missing.end(), p) == clip.missing.end())
-          throw value_error("eval: the model '" + path + "' never saw the point " + motion::freemo54().joints[p] +
-                            " in training, but the ground truth of " + clip.name + " holds it; evaluate the model "
-                            "on data that lacks the same points");
-    auto m = with_preset(k.preset, [&]<class Net>() { return generate_clips<Net>(c, path, clips, zero, s); });
-    done += clips.size() - 1;
-    tick("generated with " + fs::path(path).filename().string());
-    return m;
+/// A model's sequences of every clip, after checking that the clips lack the points the model never saw.
+inline std::vector<Tensor<double>> generate_row(const Settings& s, const io::Checkpoint& c, const std::string& path,
+                                                const std::vector<ClipInput>& clips, bool zero_codes, Progress& p) {
+  const model::ModelCard<float> k = model::model_card<float>(c, path);
+  for (const ClipInput& clip : clips)
+    for (std::size_t pt : k.absent_points)
+      if (std::find(clip.missing.begin(), clip.missing.end(), pt) == clip.missing.end())
+        throw value_error("eval: the model '" + path + "' never saw the point " + motion::freemo54().joints[pt] +
+                          " in training, but the ground truth of " + clip.name + " holds it; evaluate the model "
+                          "on data that lacks the same points");
+  auto m = with_preset(k.preset, [&]<class Net>() { return generate_clips<Net>(c, path, clips, zero_codes, s); });
+  p.done += clips.size() - 1;
+  p.tick("generated with " + std::filesystem::path(path).filename().string());
+  return m;
+}
+
+/// The rows of the trained models: FreeMo, the regression baseline, FreeMo with every code 0, the ablations.
+inline std::vector<Row> model_rows(const Settings& s, const io::Checkpoint& ckpt, const ExtraModels& x,
+                                   const std::vector<ClipInput>& clips, Progress& p) {
+  const auto gen = [&](const io::Checkpoint& c, const std::string& path, bool zero) {
+    return generate_row(s, c, path, clips, zero, p);
   };
-  rows.push_back({"FreeMo", "the model: " + s.model, "freemo", gen(ckpt, s.model, false), {}});
-  if (regression)
+  std::vector<Row> rows;
+  rows.push_back({"FreeMo", "the model: " + s.model, "freemo", gen(ckpt, s.model, false)});
+  if (x.regression)
     rows.push_back({"Deterministic regression (FreeMo without its VAE)",
                     "the model of --regression, trained with `freemo train --no-vae` (z = 0 at every chunk, no "
                     "L_vae): " + s.regression,
-                    "regression", gen(*regression, s.regression, false),
-                    {}});
+                    "regression", gen(*x.regression, s.regression, false)});
   rows.push_back({"FreeMo, all codes 0 (z = 0)",
                   "the model generated with every switch code 0: z = 0 everywhere, G_r added at every chunk",
-                  "all_codes_0", gen(ckpt, s.model, true),
-                  {}});
-  for (std::size_t a = 0; a < ablations.size(); ++a)
-    rows.push_back({ablations[a].name, ablations[a].note + ": " + ablations[a].path, ablations[a].file,
-                    gen(ablation_ckpts[a], ablations[a].path, false), {}});
-  {
-    Row lsv{"Last-step Velocity", "one sequence per clip", "last_step_velocity", {}, {}};
-    Row mv{"Mean Velocity", "one sequence per clip (signed mean velocity)", "mean_velocity", {}, {}};
-    Row rr{"Random real window (training split)", "", "random_real_window", {}, {}};
-    Row gt{"Ground truth (reference)", "the clips themselves", "ground_truth", {}, {}};
-    Rng rng(s.metric_seed);
-    for (const ClipInput& c : clips) {
-      lsv.motion.push_back(eval::as_samples("eval", "baseline", eval::last_step_velocity(c.gt, 25)));
-      mv.motion.push_back(eval::as_samples("eval", "baseline", eval::mean_velocity(c.gt, 25)));
-      rr.motion.push_back(eval::random_real_window(real_d, c.gt.shape()[0], s.samples, rng));
-      gt.motion.push_back(eval::as_samples("eval", "ground truth", c.gt));
-    }
-    rr.note = std::to_string(s.samples) + " sequences per clip from the training split's real windows (Rng(" +
-              std::to_string(s.metric_seed) + "))";
-    rows.push_back(std::move(lsv));
-    rows.push_back(std::move(mv));
-    rows.push_back(std::move(rr));
-    rows.push_back(std::move(gt));
+                  "all_codes_0", gen(ckpt, s.model, true)});
+  for (const ExtraModel& a : x.ablations)
+    rows.push_back({a.name, a.note + ": " + a.path, a.file, gen(a.ckpt, a.path, false)});
+  return rows;
+}
+
+/// The rows without a model: the velocity baselines, a random real window, the ground truth.
+inline void add_baseline_rows(std::vector<Row>& rows, const EvalData& d, const Settings& s) {
+  Row lsv{"Last-step Velocity", "one sequence per clip", "last_step_velocity", {}};
+  Row mv{"Mean Velocity", "one sequence per clip (signed mean velocity)", "mean_velocity", {}};
+  Row rr{"Random real window (training split)", "", "random_real_window", {}};
+  Row gt{"Ground truth (reference)", "the clips themselves", "ground_truth", {}};
+  const Tensor<double> real = xt::cast<double>(d.real);
+  Rng rng(s.metric_seed);
+  for (const ClipInput& c : d.clips) {
+    lsv.motion.push_back(eval::as_samples("eval", "baseline", eval::last_step_velocity(c.gt, 25)));
+    mv.motion.push_back(eval::as_samples("eval", "baseline", eval::mean_velocity(c.gt, 25)));
+    rr.motion.push_back(eval::random_real_window(real, c.gt.shape()[0], s.samples, rng));
+    gt.motion.push_back(eval::as_samples("eval", "ground truth", c.gt));
   }
+  rr.note = std::to_string(s.samples) + " sequences per clip from the training split's real windows (Rng(" +
+            std::to_string(s.metric_seed) + "))";
+  for (Row* r : {&lsv, &mv, &rr, &gt}) rows.push_back(std::move(*r));
+}
 
-  if (!s.save_samples.empty()) save_samples(s.save_samples, real, rows);
-
-  // FGD's autoencoder on the training split's real windows (the fixed protocol).
+/// What the rows are scored against: trains FGD's autoencoder on the real windows (the fixed protocol) and saves
+/// it with --save-fgd-encoder.
+inline Scoring scoring(const Settings& s, const EvalData& d, double fps, Progress& p) {
   eval::FgdTrainOptions fo;
   fo.seed = s.metric_seed;
-  const eval::FgdAutoencoder<> ae = eval::FgdAutoencoder<>::train(real, fo);
-  if (!s.save_fgd_encoder.empty()) ae.save(s.save_fgd_encoder);  // atomic, like every checkpoint
-  tick("FGD autoencoder");
+  Scoring sc{.real = d.real, .ae = eval::FgdAutoencoder<>::train(d.real, fo), .gt_windows = {},
+             .quality_count = 0, .real_mean_pose = {}, .real_motion = {},
+             .beat_align = {.sigma = 0.1, .fps = fps, .order = 3}};
+  if (!s.save_fgd_encoder.empty()) sc.ae.save(s.save_fgd_encoder);  // atomic, like every checkpoint
+  p.tick("FGD autoencoder");
   std::vector<Tensor<float>> gt_parts;
-  for (const ClipInput& c : clips)
-    if (c.gt.shape()[0] >= 25) gt_parts.push_back(windows(c.gt, 5));
-  const Tensor<float> gt_windows = join(gt_parts);
-  // The quality score's window count: the ground truth's windows every 25 frames (what its own row holds).
-  std::size_t quality_count = 0;
-  for (const ClipInput& c : clips)
-    if (c.gt.shape()[0] >= 25) quality_count += windows(c.gt, 25).shape()[0];
+  for (const ClipInput& c : d.clips)
+    if (c.gt.shape()[0] >= 25) {
+      gt_parts.push_back(windows(c.gt, 5));
+      sc.quality_count += windows(c.gt, 25).shape()[0];
+    }
+  sc.gt_windows = join(gt_parts);
+  if (s.quality_views) {
+    sc.real_mean_pose = eval::mean_pose_windows(d.real);
+    sc.real_motion = eval::motion_windows(d.real);
+  }
+  return sc;
+}
 
-  const auto pts = eval::arm_hand_points();
-  const auto arms = arm_points();
-  Tensor<float> real_mean_pose, real_motion;
-  if (s.quality_views) real_mean_pose = eval::mean_pose_windows(real), real_motion = eval::motion_windows(real);
-  const eval::LvdOptions lo{};
-  const eval::BeatAlignOptions bo{.sigma = 0.1, .fps = card.fps, .order = 3};
+/// The report's fields before its rows: the run, the real windows, the FGD autoencoder, the clips.
+inline nlohmann::ordered_json report_header(const Settings& s, const EvalData& d, const Scoring& sc) {
   nlohmann::ordered_json report;
   report["model"] = s.model;
   report["manifest"] = s.manifest;
@@ -436,87 +516,22 @@ inline int run(const Settings& s) {
   report["seed"] = s.seed;
   report["metric_seed"] = s.metric_seed;
   report["seams_smoothed"] = s.smooth_seams;
-  report["real_train_windows"] = real.shape()[0];
-  {
-    const eval::MotionEnergy e = eval::motion_energy(eval::select_points(real, pts));
-    report["real_train_motion_energy"] = {{"velocity", e.velocity}, {"acceleration", e.acceleration}};
-  }
+  report["real_train_windows"] = d.real.shape()[0];
+  const eval::MotionEnergy e = eval::motion_energy(eval::select_points(d.real, eval::arm_hand_points()));
+  report["real_train_motion_energy"] = {{"velocity", e.velocity}, {"acceleration", e.acceleration}};
   report["quality_views"] = s.quality_views;
   if (!s.save_samples.empty()) report["samples_saved"] = s.save_samples;
-  report["fgd_encoder"] = {{"protocol", eval::fgd_protocol_name}, {"final_loss", ae.final_loss()}};
+  report["fgd_encoder"] = {{"protocol", eval::fgd_protocol_name}, {"final_loss", sc.ae.final_loss()}};
   if (!s.save_fgd_encoder.empty()) report["fgd_encoder"]["saved"] = s.save_fgd_encoder;
   report["clips"] = nlohmann::ordered_json::array();
-  for (const ClipInput& c : clips)
+  for (const ClipInput& c : d.clips)
     report["clips"].push_back({{"name", c.name}, {"frames", c.gt.shape()[0]}, {"switch", c.switch_what},
                                {"codes", model::codes_string(c.codes)}, {"audio_beats", c.beats.size()}});
-  report["rows"] = nlohmann::ordered_json::array();
-  for (Row& r : rows) {
-    nlohmann::ordered_json j;
-    j["method"] = r.name;
-    double lvd_sum = 0, div_sum = 0, ba_sum = 0;
-    std::size_t div_n = 0;
-    std::vector<Tensor<float>> parts;
-    j["per_clip"] = nlohmann::ordered_json::array();
-    for (std::size_t i = 0; i < clips.size(); ++i) {
-      const Tensor<double>& m = r.motion[i];
-      nlohmann::ordered_json pc;
-      pc["lvd"] = eval::lvd(eval::select_points(m, pts), eval::select_points(clips[i].gt, pts), lo);
-      lvd_sum += pc["lvd"].get<double>();
-      if (m.shape()[0] >= 2) {
-        pc["diversity"] = eval::diversity(eval::select_points(m, pts));
-        div_sum += pc["diversity"].get<double>();
-        ++div_n;
-      }
-      pc["beat_align"] = eval::beat_align(eval::select_points(m, arms), clips[i].beats, bo);
-      ba_sum += pc["beat_align"].get<double>();
-      j["per_clip"].push_back(pc);
-      parts.push_back(windows(m, 25));
-    }
-    const double n = double(clips.size());
-    j["lvd"] = lvd_sum / n;
-    if (div_n == clips.size()) j["diversity"] = div_sum / n;
-    j["beat_align"] = ba_sum / n;
-    const Tensor<float> w = join(parts);
-    j["windows"] = w.shape()[0];
-    if (w.shape()[0] > 0) {
-      const eval::MotionEnergy energy = eval::motion_energy(eval::select_points(w, pts));
-      j["motion_energy"] = {{"velocity", energy.velocity}, {"acceleration", energy.acceleration}};
-    }
-    if (w.shape()[0] >= 2 && gt_windows.shape()[0] >= 2) j["fgd"] = ae.fgd(gt_windows, w);
-    if (w.shape()[0] >= quality_count && quality_count >= 4 && real.shape()[0] >= 4) {
-      eval::QualityTrainOptions qo;
-      qo.seed = s.metric_seed;
-      // v2 (the table): every row at the ground truth's window count, --quality-repeats times; v1 on all windows.
-      const eval::QualityAtCountResult q =
-          eval::QualityClassifier<>::evaluate_at_count(real, w, quality_count, s.quality_repeats, qo);
-      const eval::QualityResult all = eval::QualityClassifier<>::evaluate(real, w, qo);
-      j["quality"] = {{"protocol", eval::quality_at_count_protocol_name}, {"score", q.score},
-                      {"score_min", q.score_min}, {"score_max", q.score_max},
-                      {"heldout_accuracy", q.heldout_accuracy}, {"windows", q.count}, {"repeats", q.repeats}};
-      j["quality"]["score_se"] = q.score_se;
-      j["quality_all_windows"] = {{"protocol", eval::quality_protocol_name}, {"score", all.score},
-                                  {"heldout_accuracy", all.heldout_accuracy}, {"heldout_generated",
-                                  all.heldout_generated}};
-      if (s.quality_views) {
-        const auto view = [&](const Tensor<float>& r, const Tensor<float>& g) {
-          const eval::QualityAtCountResult v =
-              eval::QualityClassifier<>::evaluate_at_count(r, g, quality_count, s.quality_repeats, qo);
-          return nlohmann::ordered_json{{"score", v.score}, {"score_se", v.score_se}};
-        };
-        j["quality_views"] = {{"mean_pose", view(real_mean_pose, eval::mean_pose_windows(w))},
-                              {"motion", view(real_motion, eval::motion_windows(w))}};
-      }
-    } else {
-      j["quality_skipped"] = "the protocol needs at least " + std::to_string(std::max<std::size_t>(4, quality_count)) +
-                             " windows of 25 frames on the row's side and 4 real ones (this row " +
-                             std::to_string(w.shape()[0]) + ", real " + std::to_string(real.shape()[0]) + ")";
-    }
-    if (!r.note.empty()) j["note"] = r.note;
-    report["rows"].push_back(j);
-    tick(r.name);
-  }
-  bar.close();
-  report["notes"] = {
+  return report;
+}
+
+inline nlohmann::ordered_json report_notes(const Settings& s, std::size_t quality_count) {
+  return {
       "LVD: official Batch_LVD on the 49 arm-and-hand points, frames [25, L - 10), L = min(generated, ground truth); "
       "diversity: mean pairwise L1 of the samples on the same points (rows of one sequence have none)",
       "BeatAlign: speed minima (+-3 frames) of shoulders, elbows and wrists against the speech onsets, sigma 0.1 s",
@@ -527,15 +542,47 @@ inline int run(const Settings& s) {
       std::to_string(quality_count) + " windows drawn from the row, " + std::to_string(s.quality_repeats) +
       " repeats, mean); the rows of real motion (random real window, ground truth) show what real motion scores. "
       "The JSON report also has the " + std::string(eval::quality_protocol_name) + " score on all the row's windows"};
-  const std::string text = ext == ".json" ? report.dump(2) + "\n" : markdown(report);
-  io::write_file_atomically(s.output, text);
+}
+
+/// Writes the report (.json or .md, atomically) and prints the summary line.
+inline void write_report(const Settings& s, const nlohmann::ordered_json& report, std::size_t clips,
+                         std::size_t rows) {
+  const bool json = std::filesystem::path(s.output).extension() == ".json";
+  io::write_file_atomically(s.output, json ? report.dump(2) + "\n" : markdown(report));
   const auto lvd_of = [&](const std::string& method) {
     for (const auto& r : report["rows"])
       if (r["method"] == method) return fmt(r["lvd"]);
     return std::string("–");
   };
-  std::cout << "wrote " << s.output << ": " << clips.size() << " clips, " << rows.size() << " rows; FreeMo LVD "
+  std::cout << "wrote " << s.output << ": " << clips << " clips, " << rows << " rows; FreeMo LVD "
             << lvd_of("FreeMo") << ", Mean Velocity LVD " << lvd_of("Mean Velocity") << "\n";
+}
+
+inline int run(const Settings& s) {
+  const motion::Split split = checked_options(s);
+  if (!s.save_samples.empty()) make_samples_folder(s.save_samples);  // before the long part
+  const io::Checkpoint ckpt = io::load_checkpoint(s.model);
+  const model::ModelCard<float> card = model::model_card<float>(ckpt, s.model);
+  const ExtraModels extra = load_extra_models(s);
+  const EvalData data = load_clips(s, split, card);
+
+  const std::size_t models = 2 + extra.ablations.size() + (extra.regression ? 1 : 0);
+  const std::size_t jobs = data.clips.size() * models + 5 + models;
+  Progress progress{ProgressBar("eval", jobs, "jobs/s", !s.no_progress)};
+  std::vector<Row> rows = model_rows(s, ckpt, extra, data.clips, progress);
+  add_baseline_rows(rows, data, s);
+  if (!s.save_samples.empty()) save_samples(s.save_samples, data.real, rows);
+
+  const Scoring sc = scoring(s, data, card.fps, progress);
+  nlohmann::ordered_json report = report_header(s, data, sc);
+  report["rows"] = nlohmann::ordered_json::array();
+  for (const Row& r : rows) {
+    report["rows"].push_back(row_report(r, data.clips, sc, s));
+    progress.tick(r.name);
+  }
+  progress.bar.close();
+  report["notes"] = report_notes(s, sc.quality_count);
+  write_report(s, report, data.clips.size(), rows.size());
   return 0;
 }
 
@@ -543,8 +590,9 @@ inline int run(const Settings& s) {
 
 inline Command add_eval(CLI::App& app) {
   auto s = std::make_shared<eval_cli::Settings>();
-  CLI::App* cmd = app.add_subcommand("eval", "Evaluate a trained model on a manifest's split against its ground truth "
-                                             "and the baselines (LVD, diversity, BeatAlign, FGD, quality)");
+  CLI::App* cmd = app.add_subcommand(
+      "eval", "Evaluate a trained model on a manifest's split against its ground truth and the baselines (" +
+                  eval::metric_titles([](const eval::Metric& m) { return m.benchmark; }) + ")");
   cmd->add_option("--model", s->model, "A model file from `freemo train`")->required();
   cmd->add_option("--manifest", s->manifest, "Manifest with the split to evaluate and training clips")->required();
   cmd->add_option("--split", s->split, "The split to evaluate: test, val or train");

@@ -31,7 +31,7 @@
 #include "freemo/model/checkpoint.hpp"
 #include "freemo/model/generate.hpp"
 #include "freemo/model/seam_smoothing.hpp"
-#include "freemo/model/switch.hpp"
+#include "freemo/model/switch_spec.hpp"
 #include "freemo/model/trained.hpp"
 #include "freemo/motion/json_motion.hpp"
 #include "freemo/motion/npy_motion.hpp"
@@ -51,44 +51,16 @@ struct Settings {
 
 /// The switch codes of `n` chunks as the options say; `what` describes them for the summary line.
 inline std::vector<int> switch_codes(const Settings& s, const audio::Audio& sound, std::size_t n, std::string& what) {
-  std::string spec = s.switch_spec;
-  if (spec.empty()) spec = s.textgrid.empty() ? "prosody" : "keyword";
-  if (spec == "keyword") {
-    if (s.textgrid.empty()) throw value_error("generate: --switch keyword needs the words: give --textgrid F.TextGrid");
-    what = "keyword (" + s.textgrid + ")";
-    return model::KeywordSwitch::from_file(s.textgrid).codes(n);
-  }
-  if (!s.textgrid.empty()) throw value_error("generate: --textgrid is used by --switch keyword only");
-  if (spec == "prosody") {
-    what = "prosody";
-    return model::ProsodySwitch<float>(sound).codes(n);
-  }
-  if (spec.rfind("prosody:", 0) == 0) {  // a rate: the top R of the chunks by onset count
-    const std::optional<double> rate = parse_number(spec.substr(8));
-    if (!rate || !(*rate > 0 && *rate <= 1))
-      throw value_error("generate: --switch prosody:R needs a rate in (0, 1], got '" + spec.substr(8) + "'");
-    model::ProsodySwitchOptions po;
-    po.rate = *rate;
-    what = "prosody at rate " + spec.substr(8);
-    return model::ProsodySwitch<float>(sound, po).codes(n);
-  }
-  if (spec.rfind("manual:", 0) == 0) {
-    std::vector<int> c = model::parse_codes(spec.substr(7));
-    if (c.size() < n)
-      throw value_error("generate: --switch manual: gives " + std::to_string(c.size()) + " codes, the audio needs " +
-                        std::to_string(n) + " (one per started second)");
-    c.resize(n);
-    what = "manual";
-    return c;
-  }
-  if (spec.rfind("bernoulli:", 0) == 0) {
-    const std::optional<double> p = parse_number(spec.substr(10));
-    if (!p) throw value_error("generate: --switch bernoulli:P needs a probability, got '" + spec.substr(10) + "'");
-    what = "bernoulli " + spec.substr(10);
-    return model::BernoulliSwitch(*p, s.seed).codes(n);
-  }
-  throw value_error("generate: unknown --switch '" + spec + "' (keyword, prosody, prosody:R, manual:0101..., "
-                    "bernoulli:P)");
+  const model::SwitchSource source{.command = "generate"};
+  const model::SwitchSpec spec = s.switch_spec.empty() ? model::default_switch_spec(!s.textgrid.empty())
+                                                       : model::parse_switch_spec(s.switch_spec, source);
+  if (spec.kind != model::SwitchKind::keyword && !s.textgrid.empty())
+    throw value_error("generate: --textgrid is used by --switch keyword only");
+  std::optional<text::TextGrid> words;
+  if (!s.textgrid.empty()) words = text::read_textgrid(s.textgrid);
+  what = spec.kind == model::SwitchKind::keyword ? spec.what + " (" + s.textgrid + ")" : spec.what;
+  const model::SwitchInputs inputs{.chunks = n, .speech = &sound, .words = words ? &*words : nullptr, .seed = s.seed};
+  return model::switch_codes(spec, inputs, source);
 }
 
 /// --initial: the first 25 frames of (F, 108), or (25, 108) / (1|N, 25, 108) as they are.

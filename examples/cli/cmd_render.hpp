@@ -46,6 +46,92 @@ inline void parse_size(const std::string& s, render::LayoutOptions& lo) {
     throw value_error("--size '" + s + "': expected WIDTHxHEIGHT in pixels, e.g. 480x540");
   }
 }
+
+/// The output's extension, once this build can write it: .html always, .mp4 and .gif with Cairo and ffmpeg.
+inline std::string checked_output(const RenderSettings& s) {
+  const std::string ext = motion::detail::lower_extension(std::filesystem::path(s.output));
+  if (ext != ".mp4" && ext != ".gif" && ext != ".html")
+    throw value_error("'" + s.output + "': unknown output format '" + ext + "' (use .mp4, .gif or .html)");
+#ifndef FREEMO_RENDER_WITH_CAIRO
+  if (ext != ".html")
+    throw value_error("this freemo was built without Cairo: it can write .html but not " + ext +
+                      " (build bin/freemo with Cairo, see docs/rendering.md)");
+#else
+  if (ext != ".html" && render::find_program("ffmpeg").empty())
+    throw io_error("ffmpeg was not found on PATH: " + ext + " output needs it (Debian package ffmpeg)");
+#endif
+  return ext;
+}
+
+/// The chosen samples of the motion (by default: a page all of them, a video the first up to 4), each beside the
+/// matching motion of --compare.
+inline render::Selection selected_panels(const RenderSettings& s, bool video) {
+  motion::LoadOptions load;
+  load.skeleton = s.skeleton;
+  load.fps = s.fps;
+  const auto motions = motion::load_motions<float>(s.input, load);
+  motion::MotionSet<float> compare;
+  if (!s.compare.empty()) compare = motion::load_motions<float>(s.compare, load);
+  std::vector<std::size_t> picked;
+  if (s.samples.empty() && video)
+    picked = render::parse_sample_list(std::string(), std::min<std::size_t>(motions.size(), 4));
+  else
+    picked = render::parse_sample_list(s.samples, motions.size());
+  const std::string compare_name = s.compare.empty() ? "" : std::filesystem::path(s.compare).stem().string();
+  return render::select_panels(motions, picked, compare, "sample", compare_name);
+}
+
+/// Writes the web page; returns what the summary line says of it.
+inline std::string write_page(const RenderSettings& s, const render::Layout& layout,
+                              const std::vector<render::PageView>& views) {
+  render::PageOptions po;
+  po.title = std::filesystem::path(s.input).filename().string();
+  po.audio = s.audio;
+  po.views = views;
+  const std::size_t bytes = render::write_html_page(layout, s.output, po);
+  return "(web page, " + std::to_string((bytes + 1023) / 1024) + " KiB): " + std::to_string(views.size()) + " view" +
+         (views.size() == 1 ? "" : "s");
+}
+
+#ifdef FREEMO_RENDER_WITH_CAIRO
+/// Writes the MP4 (with the speech) or the GIF; returns what the summary line says of it.
+inline std::string write_video(const RenderSettings& s, const render::Layout& layout, const std::string& ext) {
+  render::VideoOptions vo;
+  vo.format = ext == ".gif" ? render::VideoFormat::gif : render::VideoFormat::mp4;
+  vo.audio = s.audio;
+  if (vo.format == render::VideoFormat::gif && !s.audio.empty())
+    std::cerr << "freemo: note: a GIF holds no sound; --audio is not used\n";
+  // On a terminal, or everywhere with --progress (CTest output stays clean without it).
+  ProgressBar bar("rendering", layout.frames(), "frames/s", s.progress || isatty(2) == 1);
+  const auto r = render::render_video(layout, s.output, vo, [&](std::size_t d, std::size_t) { bar.update(d); });
+  return std::string("(") + (ext == ".gif" ? "GIF" : "MP4") + ", " + std::to_string(r.width) + "x" +
+         std::to_string(r.height) + (r.with_audio ? ", with sound" : ", no sound") + ")";
+}
+#endif
+
+inline int run_render(const RenderSettings& s) {
+  const std::string ext = checked_output(s);
+  const bool video = ext != ".html";
+  render::LayoutOptions lo;
+  parse_size(s.size, lo);
+  lo.validate();
+  if (!s.audio.empty() && !std::filesystem::is_regular_file(s.audio))
+    throw io_error("cannot read audio '" + s.audio + "': no such file");
+  render::Selection sel = selected_panels(s, video);
+  const render::Layout layout(std::move(sel.panels), lo);
+#ifdef FREEMO_RENDER_WITH_CAIRO
+  const std::string what = video ? write_video(s, layout, ext) : write_page(s, layout, sel.views);
+#else
+  const std::string what = write_page(s, layout, sel.views);  // checked_output refuses video without Cairo
+#endif
+  char dur[32];
+  std::snprintf(dur, sizeof dur, "%.2f", static_cast<double>(layout.frames()) / layout.fps());
+  std::cout << "wrote " << s.output << " " << what << ": " << layout.panels().size() << " panel"
+            << (layout.panels().size() == 1 ? "" : "s") << ", " << layout.frames() << " frames at " << layout.fps()
+            << " fps (" << dur << " s)\n";
+  return 0;
+}
+
 }  // namespace render_detail
 
 inline Command add_render(CLI::App& app) {
@@ -63,72 +149,7 @@ inline Command add_render(CLI::App& app) {
   cmd->add_option("--skeleton", s->skeleton, "Layout of .npy/.json input: freemo54 (default) or body25_hands");
   cmd->add_option("--size", s->size, "Size of one panel in pixels, WIDTHxHEIGHT, even numbers (default 480x540)");
   cmd->add_flag("--progress", s->progress, "Show the progress bar even when standard error is not a terminal");
-  return {cmd, [s] {
-            namespace fs = std::filesystem;
-            const fs::path out = s->output;
-            const std::string ext = motion::detail::lower_extension(out);
-            if (ext != ".mp4" && ext != ".gif" && ext != ".html")
-              throw value_error("'" + s->output + "': unknown output format '" + ext + "' (use .mp4, .gif or .html)");
-            const bool video = ext != ".html";
-#ifndef FREEMO_RENDER_WITH_CAIRO
-            if (video)
-              throw value_error("this freemo was built without Cairo: it can write .html but not " + ext +
-                                " (build bin/freemo with Cairo, see docs/rendering.md)");
-#else
-            if (video && render::find_program("ffmpeg").empty())
-              throw io_error("ffmpeg was not found on PATH: " + ext + " output needs it (Debian package ffmpeg)");
-#endif
-            render::LayoutOptions lo;
-            render_detail::parse_size(s->size, lo);
-            lo.validate();
-            if (!s->audio.empty() && !fs::is_regular_file(s->audio))
-              throw io_error("cannot read audio '" + s->audio + "': no such file");
-
-            motion::LoadOptions load;
-            load.skeleton = s->skeleton;
-            load.fps = s->fps;
-            const auto motions = motion::load_motions<float>(s->input, load);
-            motion::MotionSet<float> compare;
-            if (!s->compare.empty()) compare = motion::load_motions<float>(s->compare, load);
-            std::vector<std::size_t> picked;
-            if (s->samples.empty() && video)
-              picked = render::parse_sample_list(std::string(), std::min<std::size_t>(motions.size(), 4));
-            else
-              picked = render::parse_sample_list(s->samples, motions.size());
-            const std::string compare_name = s->compare.empty() ? "" : fs::path(s->compare).stem().string();
-            render::Selection sel = render::select_panels(motions, picked, compare, "sample", compare_name);
-            const render::Layout layout(std::move(sel.panels), lo);
-
-            std::string what;
-            if (!video) {
-              render::PageOptions po;
-              po.title = fs::path(s->input).filename().string();
-              po.audio = s->audio;
-              po.views = sel.views;
-              const std::size_t bytes = render::write_html_page(layout, out, po);
-              what = "(web page, " + std::to_string((bytes + 1023) / 1024) + " KiB): " +
-                     std::to_string(sel.views.size()) + " view" + (sel.views.size() == 1 ? "" : "s");
-            } else {
-#ifdef FREEMO_RENDER_WITH_CAIRO
-              render::VideoOptions vo;
-              vo.format = ext == ".gif" ? render::VideoFormat::gif : render::VideoFormat::mp4;
-              vo.audio = s->audio;
-              if (vo.format == render::VideoFormat::gif && !s->audio.empty())
-                std::cerr << "freemo: note: a GIF holds no sound; --audio is not used\n";
-              // On a terminal, or everywhere with --progress (CTest output stays clean without it).
-              ProgressBar bar("rendering", layout.frames(), "frames/s", s->progress || isatty(2) == 1);
-              const auto r = render::render_video(layout, out, vo, [&](std::size_t d, std::size_t) { bar.update(d); });
-              what = std::string("(") + (ext == ".gif" ? "GIF" : "MP4") + ", " + std::to_string(r.width) + "x" +
-                     std::to_string(r.height) + (r.with_audio ? ", with sound" : ", no sound") + ")";
-#endif
-            }
-            char dur[32];
-            std::snprintf(dur, sizeof dur, "%.2f", static_cast<double>(layout.frames()) / layout.fps());
-            std::cout << "wrote " << s->output << " " << what << ": " << layout.panels().size() << " panel"
-                      << (layout.panels().size() == 1 ? "" : "s") << ", " << layout.frames() << " frames at "
-                      << layout.fps() << " fps (" << dur << " s)\n";
-            return 0;
-          }};
+  return {cmd, [s] { return render_detail::run_render(*s); }};
 }
 
 }  // namespace freemo::cli

@@ -25,17 +25,64 @@
 #include "cli/command.hpp"
 #include "freemo/audio/audio_file.hpp"
 #include "freemo/core/error.hpp"
-#include "freemo/model/switch.hpp"
+#include "freemo/model/switch_spec.hpp"
 #include "freemo/text/textgrid.hpp"
 
 namespace freemo::cli {
 
+namespace switch_cli {
+
+struct Settings {
+  std::string input, textgrid, detector;
+  std::optional<double> rate;
+};
+
+/// The detector the options ask for: --detector (default keyword with --textgrid, prosody without), at --rate.
+inline model::SwitchSpec detector_spec(const Settings& s, const model::SwitchSource& source) {
+  const model::SwitchSpec spec = s.detector.empty() ? model::default_switch_spec(!s.textgrid.empty())
+                                                    : model::parse_switch_spec(s.detector, source);
+  if (!s.rate) return spec;
+  if (spec.kind != model::SwitchKind::prosody) throw value_error("switch: --rate is an option of the prosody detector");
+  return model::prosody_switch_spec(*s.rate, {.command = "switch", .option = "--rate"});
+}
+
+/// The keyword codes of the audio's chunks; a warning when the TextGrid's length is not the audio's.
+inline std::vector<int> keyword_codes(const Settings& s, const model::SwitchSpec& spec,
+                                      const model::SwitchSource& source) {
+  std::optional<text::TextGrid> grid;
+  if (!s.textgrid.empty()) grid = text::read_textgrid(s.textgrid);
+  model::SwitchInputs inputs{.words = grid ? &*grid : nullptr};
+  if (grid) {
+    const audio::AudioInfo info = audio::probe_audio(s.input);
+    double duration = info.duration;
+    if (!(duration >= 0)) duration = audio::read_audio(s.input).duration();  // length not in the header
+    if (std::abs(duration - grid->xmax) > 0.5)
+      std::cerr << "freemo: warning: the TextGrid '" << s.textgrid << "' spans " << grid->xmax << " s, the audio "
+                << duration << " s\n";
+    inputs.chunks = model::chunks_for_duration(duration);
+  }
+  return model::switch_codes(spec, inputs, source);
+}
+
+inline int run(const Settings& s) {
+  const model::SwitchSource source{.command = "switch", .option = "--detector", .detector_names_only = true};
+  const model::SwitchSpec spec = detector_spec(s, source);
+  std::vector<int> codes;
+  if (spec.kind == model::SwitchKind::keyword) {
+    codes = keyword_codes(s, spec, source);
+  } else {
+    const audio::Audio sound = audio::read_audio(s.input);
+    codes = model::switch_codes(spec, {.chunks = model::chunks_for_duration(sound.duration()), .speech = &sound},
+                                source);
+  }
+  std::cout << model::codes_string(codes) << "\n";
+  return 0;
+}
+
+}  // namespace switch_cli
+
 inline Command add_switch(CLI::App& app) {
-  struct Settings {
-    std::string input, textgrid, detector;
-    std::optional<double> rate;
-  };
-  auto s = std::make_shared<Settings>();
+  auto s = std::make_shared<switch_cli::Settings>();
   CLI::App* cmd =
       app.add_subcommand("switch", "Print the switch codes of a speech recording, one character (0/1) per second");
   cmd->add_option("input", s->input, "Audio file (WAV, FLAC, OGG, ... any rate and channel count)")->required();
@@ -46,38 +93,7 @@ inline Command add_switch(CLI::App& app) {
   cmd->add_option("--rate", s->rate,
                   "Prosody detector: mark this fraction of the chunks, those with the most onsets (default: the "
                   "median rule, about half)");
-  return {cmd, [s] {
-            std::string detector = s->detector;
-            if (detector.empty()) detector = s->textgrid.empty() ? "prosody" : "keyword";
-            if (detector != "keyword" && detector != "prosody")
-              throw value_error("switch: unknown detector '" + detector + "' (choose keyword or prosody)");
-            if (detector == "keyword" && s->textgrid.empty())
-              throw value_error("switch: the keyword detector needs the words: give --textgrid F.TextGrid");
-            if (s->rate && detector != "prosody")
-              throw value_error("switch: --rate is an option of the prosody detector");
-            if (s->rate && !(*s->rate > 0 && *s->rate <= 1))
-              throw value_error("switch: --rate must be in (0, 1], got " + std::to_string(*s->rate));
-            std::vector<int> codes;
-            if (detector == "keyword") {
-              const text::TextGrid grid = text::read_textgrid(s->textgrid);
-              const model::KeywordSwitch keyword(grid);
-              audio::AudioInfo info = audio::probe_audio(s->input);
-              double duration = info.duration;
-              if (!(duration >= 0)) duration = audio::read_audio(s->input).duration();  // length not in the header
-              if (std::abs(duration - grid.xmax) > 0.5)
-                std::cerr << "freemo: warning: the TextGrid '" << s->textgrid << "' spans " << grid.xmax
-                          << " s, the audio " << duration << " s\n";
-              codes = keyword.codes(model::chunks_for_duration(duration));
-            } else {
-              const audio::Audio sound = audio::read_audio(s->input);
-              model::ProsodySwitchOptions po;
-              po.rate = s->rate.value_or(0.0);
-              const model::ProsodySwitch<float> prosody(sound, po);
-              codes = prosody.codes();
-            }
-            std::cout << model::codes_string(codes) << "\n";
-            return 0;
-          }};
+  return {cmd, [s] { return switch_cli::run(*s); }};
 }
 
 }  // namespace freemo::cli

@@ -6,6 +6,7 @@
 // MODEL then holds the last good checkpoint. `--log F.csv` writes every step's loss terms (and validations).
 #pragma once
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -126,17 +127,8 @@ inline void adopt_run_options(Settings& s, const std::map<std::string, std::stri
   }
 }
 
-template <class Net>
-int run(Settings s) {
-  using T = float;
-  namespace fs = std::filesystem;
-  const fs::path out(s.output);
-  io::Checkpoint resumed;
-  if (s.resume) {
-    resumed = io::load_checkpoint(out);
-  }
-  if (s.threads == 0) s.threads = std::max(1u, std::thread::hardware_concurrency());
-
+/// The trainer's options: the batch, the seeds, the threads, the loss weights of --losses and the ablations.
+inline model::TrainOptions train_options(const Settings& s) {
   model::TrainOptions topt;
   topt.batch = s.batch;
   topt.seed = s.seed;
@@ -164,76 +156,145 @@ int run(Settings s) {
       if (w->annealed) w->decay = s.anneal_decay;
   // The deterministic regression baseline: z = 0 in both modes, no L_vae (model/freemo.hpp, Window::latent).
   topt.latent = !s.no_vae;
+  return topt;
+}
 
+/// The features every run trains on: the paper model's 13 x 100 MFCC chunk.
+inline const std::string training_features = "psf_paper";
+
+/// auto_label's thresholds for --speaker with the length and speed thresholds times --label-scale. The official
+/// thresholds (checker_stats) are those of TED speakers in localised units; a recording whose hands move less (e.g.
+/// motion capture mapped to the 54 points) gets no pose-mode window. The angle's thresholds are unitless.
+inline motion::AutoLabelOptions scaled_labels(const Settings& s) {
+  motion::AutoLabelOptions lo = motion::auto_label_options_for(s.speaker);
+  const double k = s.label_scale;
+  lo.distance *= k;
+  for (double& v : lo.offset) v *= k;
+  lo.offset_negative *= k;
+  for (double& v : lo.position) v *= k;
+  lo.position_negative *= k;
+  for (double& v : lo.velocity) v *= k;
+  return lo;
+}
+
+/// How the manifest's clips become windows; a resumed run keeps the normalisation statistics it started with.
+inline motion::DatasetOptions dataset_options(const Settings& s, const io::Checkpoint* resumed) {
   motion::DatasetOptions dopt;
-  const std::string features = "psf_paper";  // the paper model's 13 x 100 MFCC chunk
-  dopt.features = audio::MfccOptions::preset(features);
+  dopt.features = audio::MfccOptions::preset(training_features);
   dopt.stride = s.stride;
   dopt.default_speaker = s.speaker;
   if (s.label_scale < 0 || !std::isfinite(s.label_scale)) throw value_error("train: --label-scale must be > 0");
-  if (s.label_scale > 0) {
-    // The official thresholds (checker_stats) are those of TED speakers in localised units; a recording whose hands
-    // move less (e.g. motion capture mapped to the 54 points) gets no pose-mode window. Scales the length and speed
-    // thresholds (the angle's are unitless) for every clip.
-    motion::AutoLabelOptions lo = motion::auto_label_options_for(s.speaker);
-    const double k = s.label_scale;
-    lo.distance *= k;
-    for (double& v : lo.offset) v *= k;
-    lo.offset_negative *= k;
-    for (double& v : lo.position) v *= k;
-    lo.position_negative *= k;
-    for (double& v : lo.velocity) v *= k;
-    dopt.labels = lo;
-  }
-  if (s.resume) {
-    const auto st = motion::norm_stats_from_checkpoint<double>(resumed, "norm_stats.", s.output);
-    dopt.stats = st;
-  }
-  std::cerr << "train: loading " << s.manifest << "\n";
-  const motion::Manifest manifest = motion::load_manifest(s.manifest);
-  const motion::Dataset<T> data = motion::Dataset<T>::load(manifest, dopt);
+  if (s.label_scale > 0) dopt.labels = scaled_labels(s);
+  if (resumed) dopt.stats = motion::norm_stats_from_checkpoint<double>(*resumed, "norm_stats.", s.output);
+  return dopt;
+}
+
+/// The data's clips and windows per split and mode on standard error, and the points it never holds.
+template <class T>
+void report_dataset(const motion::Dataset<T>& data, const std::vector<std::size_t>& absent) {
   const auto count = [&](motion::Split sp, int l) { return data.windows(sp, l).size(); };
   std::cerr << "train: " << data.clips().size() << " clips; windows c=1/c=0: train " << count(motion::Split::train, 1)
             << "/" << count(motion::Split::train, 0) << ", val " << count(motion::Split::val, 1) << "/"
             << count(motion::Split::val, 0) << "\n";
-  const std::vector<std::size_t> absent = motion::absent_points(data);
   if (!absent.empty()) {
     std::cerr << "train: points missing in every training frame (recorded in the model, generated as missing):";
     for (std::size_t p : absent) std::cerr << ' ' << motion::freemo54().joints[p];
     std::cerr << "\n";
   }
+}
 
-  model::Parameters<Net> params(Net{}, s.seed);
-  if (s.resume) model::load_into(params, resumed, s.output);
-  model::Trainer<Net> trainer(params, data, topt);
-  if (s.resume) trainer.restore(resumed);
-
+/// What the model file records besides the weights: the preset, the features, the data's statistics and mean
+/// pose, the points it lacks and the run's options.
+template <class T>
+model::ModelCard<T> trained_card(const Settings& s, const motion::Dataset<T>& data, const model::TrainOptions& topt,
+                                 const std::vector<std::size_t>& absent) {
   model::ModelCard<T> card;
   card.preset = s.preset;
-  card.features = features;
+  card.features = training_features;
   card.stats = data.stats();
   card.mean_pose = motion::mean_frame(data);  // the default initial pose of generation
   card.latent = topt.latent;
   card.absent_points = absent;
   card.metadata = run_metadata(s, topt.shard_count());
   card.metadata["train.steps"] = std::to_string(s.steps);
+  return card;
+}
 
-  std::unique_ptr<std::ofstream> log;
-  if (!s.log.empty()) {
-    log = std::make_unique<std::ofstream>(s.log, s.resume ? std::ios::app : std::ios::trunc);
-    if (!*log) throw io_error("train: cannot write the log '" + s.log + "'");
-    if (!s.resume)
-      *log << "kind,step,total,trans_total,trans_rec,trans_kl,trans_reg,trans_velocity,zero_total,zero_rec,"
-              "zero_latent,zero_rhythm,zero_reg,zero_velocity,grad_norm,lr,kl_weight,velocity_weight\n";
+/// --log F.csv: one row per step and validation of the loss terms (appended to when resuming); nothing without it.
+class LossLog {
+ public:
+  explicit LossLog(const Settings& s) : header_due_(!s.resume) {
+    if (s.log.empty()) return;
+    file_ = std::make_unique<std::ofstream>(s.log, s.resume ? std::ios::app : std::ios::trunc);
+    if (!*file_) throw io_error("train: cannot write the log '" + s.log + "'");
   }
-  auto row = [&](const char* kind, std::uint64_t step, double total, const model::LossTerms& a,
-                 const model::LossTerms& b, double norm, double lr) {
-    if (!log) return;
-    *log << kind << ',' << step << ',' << num(total) << ',' << num(a.total) << ',' << num(a.rec) << ','
-         << num(a.vae) << ',' << num(a.reg) << ',' << num(a.velocity) << ',' << num(b.total) << ',' << num(b.rec)
-         << ',' << num(b.vae) << ',' << num(b.rhythm) << ',' << num(b.reg) << ',' << num(b.velocity) << ','
-         << num(norm) << ',' << num(lr) << ',' << num(a.w_vae) << ',' << num(a.w_velocity) << '\n';
-  };
+
+  /// One row; the columns are the objective's terms (LossTerms::list), so a term of its own gets its own column:
+  /// kind, step, total, trans_total, trans_<term>..., zero_total, zero_<term>..., grad_norm, lr, <term>_weight for
+  /// the annealed terms (the paper model: kl_weight, velocity_weight).
+  void row(const char* kind, std::uint64_t step, double total, const model::LossTerms& a, const model::LossTerms& b,
+           double norm, double lr) {
+    if (!file_) return;
+    const auto ta = a.list(model::Mode::trans), tb = b.list(model::Mode::zero);
+    std::vector<const model::NamedTerm*> weights;
+    for (const auto* list : {&ta, &tb})
+      for (const auto& t : *list)
+        if (t.log_weight && std::none_of(weights.begin(), weights.end(), [&](auto* w) { return w->name == t.name; }))
+          weights.push_back(&t);
+    if (header_due_) {
+      *file_ << "kind,step,total,trans_total";
+      for (const auto& t : ta) *file_ << ",trans_" << t.name;
+      *file_ << ",zero_total";
+      for (const auto& t : tb) *file_ << ",zero_" << t.name;
+      *file_ << ",grad_norm,lr";
+      for (const auto* w : weights) *file_ << ',' << w->name << "_weight";
+      *file_ << '\n';
+      header_due_ = false;
+    }
+    *file_ << kind << ',' << step << ',' << num(total) << ',' << num(a.total);
+    for (const auto& t : ta) *file_ << ',' << num(t.value);
+    *file_ << ',' << num(b.total);
+    for (const auto& t : tb) *file_ << ',' << num(t.value);
+    *file_ << ',' << num(norm) << ',' << num(lr);
+    for (const auto* w : weights) *file_ << ',' << num(w->weight);
+    *file_ << '\n';
+  }
+
+  void flush() {
+    if (file_) file_->flush();
+  }
+
+ private:
+  std::unique_ptr<std::ofstream> file_;
+  bool header_due_;
+};
+
+template <class Net>
+int run(Settings s) {
+  using T = float;
+  namespace fs = std::filesystem;
+  const fs::path out(s.output);
+  io::Checkpoint resumed;
+  if (s.resume) {
+    resumed = io::load_checkpoint(out);
+  }
+  if (s.threads == 0) s.threads = std::max(1u, std::thread::hardware_concurrency());
+
+  const model::TrainOptions topt = train_options(s);
+  const motion::DatasetOptions dopt = dataset_options(s, s.resume ? &resumed : nullptr);
+  std::cerr << "train: loading " << s.manifest << "\n";
+  const motion::Manifest manifest = motion::load_manifest(s.manifest);
+  const motion::Dataset<T> data = motion::Dataset<T>::load(manifest, dopt);
+  const std::vector<std::size_t> absent = motion::absent_points(data);
+  report_dataset(data, absent);
+
+  model::Parameters<Net> params(Net{}, s.seed);
+  if (s.resume) model::load_into(params, resumed, s.output);
+  model::Trainer<Net> trainer(params, data, topt);
+  if (s.resume) trainer.restore(resumed);
+
+  const model::ModelCard<T> card = trained_card(s, data, topt, absent);
+  LossLog log(s);
 
   model::RunOptions ro;
   ro.steps = s.steps;
@@ -241,10 +302,12 @@ int run(Settings s) {
   ro.checkpoint_every = s.checkpoint_every;
   ro.progress = !s.no_progress;
   model::RunHooks hooks;
-  hooks.on_step = [&](const model::StepReport& r) { row("train", r.step, r.total, r.trans, r.zero, r.grad_norm, r.lr); };
+  hooks.on_step = [&](const model::StepReport& r) {
+    log.row("train", r.step, r.total, r.trans, r.zero, r.grad_norm, r.lr);
+  };
   hooks.on_validation = [&](const model::ValidationReport& v) {
-    row("val", v.step, v.total, v.trans, v.zero, 0, 0);
-    if (log) log->flush();
+    log.row("val", v.step, v.total, v.trans, v.zero, 0, 0);
+    log.flush();
   };
   hooks.save = [&](std::uint64_t step) {
     const bool last = step == s.steps;
@@ -252,7 +315,7 @@ int run(Settings s) {
       model::save_trained(out, params, card);
     else
       model::save_trained(out, params, card, trainer.state_tensors());
-    if (log) log->flush();
+    log.flush();
   };
   if (trainer.steps_done() >= s.steps) {
     std::cerr << "train: '" << s.output << "' is already at step " << trainer.steps_done() << " (--steps " << s.steps

@@ -18,7 +18,7 @@ struct Command {
   std::function<int()> run;     ///< its action; returns the exit status
 };
 
-/// The whole of `text` as a number, or nullopt (for option values with a prefix, such as --switch bernoulli:P).
+/// The whole of `text` as a number, or nullopt (for option values checked by hand, such as a frame rate).
 inline std::optional<double> parse_number(const std::string& text) {
   try {
     std::size_t used = 0;

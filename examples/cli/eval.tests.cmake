@@ -112,7 +112,7 @@ foreach(_bad "extension;--manifest ${_manifest} -o ${_dir}/x.txt;-o must end in 
              "no_test;--manifest ${_dir}/no_test.txt -o ${_dir}/x.md;has no clip in the test split"
              "no_train;--manifest ${_dir}/no_train.txt -o ${_dir}/x.md;has no training clip"
              "samples;--manifest ${_manifest} --samples 0 -o ${_dir}/x.md;--samples: must be at least 1, got 0"
-             "switch_rate;--manifest ${_manifest} --switch-rate 2 -o ${_dir}/x.md;--switch-rate must be in \\[0, 1\\]"
+             "switch_rate;--manifest ${_manifest} --switch-rate 2 -o ${_dir}/x.md;eval: --switch-rate must be in \\[0, 1\\], got 2\\.0+\n"
              "repeats;--manifest ${_manifest} --quality-repeats 0 -o ${_dir}/x.md;--quality-repeats: must be at least 1, got 0"
              "regression_with_vae;--manifest ${_manifest} --regression ${_model} -o ${_dir}/x.md;was trained with its VAE"
              "save_samples_not_a_folder;--manifest ${_manifest} --save-samples ${FREEMO_SOURCE_DIR}/LICENSE -o ${_dir}/x.md;cannot make the --save-samples folder"

@@ -70,5 +70,11 @@ _freemo_metrics_fails(train_needs_real "^freemo: metrics: --train-fgd-encoder ne
                       --train-fgd-encoder ${CMAKE_CURRENT_BINARY_DIR}/never.freemo)
 _freemo_metrics_fails(not_a_checkpoint "^freemo: [^\n]*gt\\.npy[^\n]*\n$"
                       --pred ${_m}/pred.npy --gt ${_m}/gt.npy --fgd-encoder ${_m}/gt.npy)
+# --fgd-against real compares with the windows of --real, so it needs them.
+_freemo_metrics_fails(fgd_against_real_needs_real
+                      "^freemo: metrics: --fgd-against real needs the real motion: give --real R\\.npy\n$"
+                      --pred ${_m}/pred.npy --gt ${_m}/gt.npy --fgd-encoder ${_ae} --fgd-against real)
+set_tests_properties(cli.metrics.fgd_against_real_needs_real cli.metrics.fgd_against_real_needs_real.message
+                     PROPERTIES FIXTURES_REQUIRED freemo_metrics_ae)
 _freemo_metrics_fails(bad_points "^freemo: metrics: unknown --points 'hands' \\(choose arms_hands or all\\)\n$"
                       --pred ${_m}/pred.npy --gt ${_m}/gt.npy --points hands)

@@ -49,10 +49,14 @@ function(_freemo_switch_fails name regex)
                        FAIL_REGULAR_EXPRESSION "\n[^\n]")  # a second line
 endfunction()
 _freemo_switch_fails(keyword_needs_textgrid
-                     "^freemo: switch: the keyword detector needs the words: give --textgrid F\\.TextGrid\n$"
+                     "^freemo: switch: --detector keyword needs the words: give --textgrid F\\.TextGrid\n$"
                      switch ${_audio}/speech_a.wav --detector keyword)
-_freemo_switch_fails(unknown_detector "^freemo: switch: unknown detector 'words' \\(choose keyword or prosody\\)\n$"
+_freemo_switch_fails(unknown_detector "^freemo: switch: unknown --detector 'words' \\(choose keyword or prosody\\)\n$"
                      switch ${_audio}/speech_a.wav --detector words)
+# --detector takes a detector's name; the rate is --rate (`freemo generate --switch prosody:R` has the other forms).
+_freemo_switch_fails(detector_with_rate
+                     "^freemo: switch: unknown --detector 'prosody:0\\.5' \\(choose keyword or prosody\\)\n$"
+                     switch ${_audio}/speech_a.wav --detector prosody:0.5)
 _freemo_switch_fails(rate_keyword "^freemo: switch: --rate is an option of the prosody detector\n$"
                      switch ${_audio}/speech_a.wav --textgrid ${_tg}/speech_a.TextGrid --rate 0.5)
 _freemo_switch_fails(rate_range "^freemo: switch: --rate must be in \\(0, 1\\], got 1\\.5[0-9]*\n$"

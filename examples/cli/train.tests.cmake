@@ -106,9 +106,13 @@ foreach(_case "npy;--samples 3 -o ${_dir}/gen.npy;wrote [^\n]*gen\\.npy: 3 sampl
   set_tests_properties(cli.generate.${_name} PROPERTIES FIXTURES_REQUIRED cli_trained PASS_REGULAR_EXPRESSION "${_regex}")
 endforeach()
 foreach(_bad "manual_short;--switch manual:01 -o ${_dir}/x.npy;gives 2 codes, the audio needs 3"
-             "switch;--switch sometimes -o ${_dir}/x.npy;unknown --switch 'sometimes'"
+             "switch;--switch sometimes -o ${_dir}/x.npy;unknown --switch 'sometimes' \\(choose keyword, prosody, prosody:R, manual:0101\\.\\.\\. or bernoulli:P\\)"
              "extension;-o ${_dir}/x.txt;-o must end in \\.npy or \\.json"
-             "bernoulli;--switch bernoulli:2 -o ${_dir}/x.npy;probability must be in \\[0, 1\\]"
+             "bernoulli;--switch bernoulli:2 -o ${_dir}/x.npy;generate: --switch bernoulli:P needs a probability in \\[0, 1\\], got '2'"
+             "bernoulli_text;--switch bernoulli:half -o ${_dir}/x.npy;generate: --switch bernoulli:P needs a probability in \\[0, 1\\], got 'half'"
+             "manual_character;--switch manual:01x -o ${_dir}/x.npy;generate: --switch manual: character 3 is 'x'"
+             "keyword_needs_textgrid;--switch keyword -o ${_dir}/x.npy;generate: --switch keyword needs the words: give --textgrid F\\.TextGrid"
+             "textgrid_not_keyword;--switch prosody --textgrid ${_tg} -o ${_dir}/x.npy;generate: --textgrid is used by --switch keyword only"
              "prosody_rate;--switch prosody:0 -o ${_dir}/x.npy;needs a rate in \\(0, 1\\], got '0'"
              "initial;--initial ${FREEMO_SOURCE_DIR}/tests/fixtures/dataset/expected/clip_a_scale.npy -o ${_dir}/x.npy;--initial [^\n]* has shape")
   list(GET _bad 0 _name)

@@ -61,7 +61,8 @@ struct Outputs {
 /// The gradients of the weighted total loss with respect to the outputs a backward needs (FreeMo::loss).
 template <class T>
 struct LossGradients {
-  Tensor<T> prediction;                   ///< d total / d prediction (B, P, T)
+  Tensor<T> prediction;                   ///< d total / d prediction (B, P, T); after FreeMo::loss, of the pose-mode
+                                          ///< prediction (the fusion's backward applied in zero mode)
   Tensor<T> rhythm;                       ///< d total / d G_r output (zero mode; empty in trans mode)
   Tensor<T> mu, logvar;                   ///< (B, L): the L_vae part (the reparameterisation's is added in backward)
   Tensor<T> z;                            ///< (B, L): the divergence's gradient through the draw (empty: none)
@@ -120,6 +121,32 @@ struct PaperObjective {
   static std::string type_suffix() { return (std::string() + ... + (",+" + Extra::name())); }
 };
 
+// ---- the fusion of the two branches ------------------------------------------------------------------------------
+
+/// How the two branches' outputs make the prediction of a c = 0 chunk (paper sec. 3: M_i = the pose mode plus the
+/// rhythmic dynamics): forward(pose (B, P, T), rhythm (B, P, T), prediction) and backward(pose, rhythm, grad_prediction,
+/// grad_pose*, grad_rhythm*) (written). A fusion holds no parameters.
+template <class F, class T>
+concept BranchFusion = requires(const F& f, const Tensor<T>& x, Tensor<T>& y, Tensor<T>* gx) {
+  f.forward(x, x, y);
+  f.backward(x, x, x, gx, gx);
+};
+
+/// prediction = pose + rhythm: the paper model's sum of the two branches.
+struct AdditiveFusion {
+  static std::string type_name() { return "add"; }
+  template <class T>
+  void forward(const Tensor<T>& pose, const Tensor<T>& rhythm, Tensor<T>& prediction) const {
+    prediction = pose;
+    as_vector(prediction) += as_vector(rhythm);
+  }
+  template <class T>
+  void backward(const Tensor<T>&, const Tensor<T>&, const Tensor<T>& g, Tensor<T>* g_pose, Tensor<T>* g_rhythm) const {
+    if (g_pose) *g_pose = g;
+    if (g_rhythm) *g_rhythm = g;
+  }
+};
+
 /// Checks the two branches FreeMo composes (a PoseModeBranch and a RhythmicBranch, or types of one's own with the
 /// same members), stopping at the first missing piece.
 template <class PoseBranch, class RhythmBranch>
@@ -170,7 +197,7 @@ consteval bool check_freemo() {
   }
 }
 
-template <class PoseBranch, class RhythmBranch, class Objective = PaperObjective<>>
+template <class PoseBranch, class RhythmBranch, class Objective = PaperObjective<>, class Fusion = AdditiveFusion>
 struct FreeMo {
   static_assert(check_freemo<PoseBranch, RhythmBranch>(), "FreeMo<PoseBranch, RhythmBranch>: see the message above");
   using scalar_type = typename PoseBranch::scalar_type;
@@ -201,7 +228,12 @@ struct FreeMo {
 
   PoseBranch pose{};
   RhythmBranch rhythm{};
+  Fusion fusion{};  ///< prediction of a c = 0 chunk from the two branches
   Objective terms{};  ///< the objective's terms beyond the paper's (PaperObjective<Extra...>)
+  static_assert(BranchFusion<Fusion, T>,
+                "freemo BranchFusion: missing `void forward(const Tensor<T>& pose, const Tensor<T>& rhythm, Tensor<T>& "
+                "prediction) const` or `void backward(pose, rhythm, const Tensor<T>& grad_prediction, Tensor<T>* "
+                "grad_pose, Tensor<T>* grad_rhythm) const`");
   static_assert([]<class... E>(const PaperObjective<E...>*) { return (check_loss_term<E, T>() && ...); }(
                     static_cast<const Objective*>(nullptr)),
                 "FreeMo: every extra term of the objective must model LossTerm (see the message above)");
@@ -221,6 +253,7 @@ struct FreeMo {
   static std::string type_name() {
     return std::string("FreeMo<") + nn::scalar_name<T>() + "," + nn::layer_type_name<Enc>() + "," + nn::layer_type_name<Post>() + "," +
            nn::layer_type_name<LatDec>() + "," + nn::layer_type_name<Dec>() + "," + nn::layer_type_name<Gr>() +
+           (std::is_same_v<Fusion, AdditiveFusion> ? std::string() : "," + nn::layer_type_name<Fusion>()) +
            Objective::type_suffix() + ">";
   }
 
@@ -294,14 +327,14 @@ struct FreeMo {
     lat.forward(ctx.child(4), lat_w(w), out.z, out.e_history, ws.code, ws.lat);
     dec.forward(ctx.child(5), dec_w(w), ws.code, steps, out.pose_prediction, ws.dec);
     require_same_shape(who, "decoder output", out.pose_prediction, "future", in.future);
-    out.prediction = out.pose_prediction;
     if (!trans) {
       if (in.audio.dimension() != 3 || in.audio.shape()[0] != B || in.audio.shape()[1] != audio_dim)
         require_shape(who, "audio", in.audio, {B, audio_dim, 0});
       gr.forward(ctx.child(6), gr_w(w), in.audio, out.rhythm, ws.gr);
       require_same_shape(who, "rhythm output", out.rhythm, "future", in.future);
-      as_vector(out.prediction) += as_vector(out.rhythm);
+      fusion.forward(out.pose_prediction, out.rhythm, out.prediction);
     } else {
+      out.prediction = out.pose_prediction;
       out.rhythm = Tensor<T>();
     }
     lat.reconstruct(ctx.child(7), lat_w(w), out.e_history, ws.code_rh, ws.lat_rh);
@@ -376,7 +409,12 @@ struct FreeMo {
     // pose prediction + rhythm) plus its own L_r term.
     as_vector(g->prediction) = wr * as_vector(g->prediction) + wl * as_vector(g_vel);
     for (auto& [wt, gt] : extra_g) add_scaled(g->prediction, gt.prediction, wt);
-    if (!trans) as_vector(g->rhythm) = as_vector(g->prediction) + wa * as_vector(g->rhythm);
+    if (!trans) {  // through the fusion: g->prediction becomes the pose-mode prediction's gradient
+      Tensor<T> g_pose, g_fused_rhythm;
+      fusion.backward(out.pose_prediction, out.rhythm, g->prediction, &g_pose, &g_fused_rhythm);
+      as_vector(g->rhythm) = as_vector(g_fused_rhythm) + wa * as_vector(g->rhythm);
+      g->prediction = std::move(g_pose);
+    }
     as_vector(g->mu) *= wv;
     as_vector(g->logvar) *= wv;
     if (detail::holds_values(g->z)) as_vector(g->z) *= wv;
@@ -492,7 +530,8 @@ struct FreeMo {
       Tensor<T> r;
       rhythm.generator.forward(ctx, gr_w(w), audio, r, ws.gr);
       require_same_shape("FreeMo::predict", "rhythm output", r, "prediction", motion);
-      as_vector(motion) += as_vector(r);
+      Tensor<T> pose = std::move(motion);
+      fusion.forward(pose, r, motion);
     }
   }
 };

@@ -407,6 +407,28 @@ struct DatasetOptions {
   }
 };
 
+/// The training labeller role: the switch label c of one window (its 2T localised frames (2T, D), in its clip):
+/// 1 (a pose-mode transition), 0 (the same mode) or -1 (left out of training).
+///   int label(const Tensor<T>& window, const Clip<T>& clip, const DatasetOptions& options) const;
+/// AutoLabeller, the default, is the official rule (auto_label.hpp); one's own labeller (from annotations, another
+/// detector) is given to Dataset::load / from_clips.
+template <class L, class T>
+concept TrainingLabeller = requires(const L& l, const Tensor<T>& window, const Clip<T>& clip,
+                                    const DatasetOptions& options) {
+  { l.label(window, clip, options) } -> std::convertible_to<int>;
+};
+
+/// The official labels (auto_label with options.labels, else the clip's speaker's thresholds).
+struct AutoLabeller {
+  template <class T>
+  int label(const Tensor<T>& window, const Clip<T>& clip, const DatasetOptions& options) const {
+    const AutoLabelOptions lo =
+        options.labels ? *options.labels
+                       : auto_label_options_for(clip.speaker.empty() ? options.default_speaker : clip.speaker);
+    return auto_label(window, lo);
+  }
+};
+
 /// B windows in FreeMo's channel-first layout (see the top of this header). Reused across steps: fill() keeps the
 /// memory when B does not change.
 template <class T = float>
@@ -493,8 +515,10 @@ Clip<T> load_clip(const std::filesystem::path& audio_path, const std::filesystem
 template <class T = float>
 class Dataset {
  public:
-  /// Loads every clip of the manifest (splits as written or drawn), fits or takes the statistics, labels the windows.
-  static Dataset load(const Manifest& manifest, const DatasetOptions& options = {}) {
+  /// Loads every clip of the manifest (splits as written or drawn), fits or takes the statistics, labels the windows
+  /// with `labeller` (a TrainingLabeller; the official auto_label by default).
+  template <class Labeller = AutoLabeller>
+  static Dataset load(const Manifest& manifest, const DatasetOptions& options = {}, const Labeller& labeller = {}) {
     options.validate();
     const audio::Mfcc<T> mfcc(options.features, audio::FftRigor::estimate);
     const std::vector<Split> splits = assign_splits(manifest, options.split);
@@ -507,12 +531,17 @@ class Dataset {
       c.speaker = e.speaker;
       clips.push_back(std::move(c));
     }
-    return from_clips(std::move(clips), options);
+    return from_clips(std::move(clips), options, labeller);
   }
 
   /// A dataset of clips already in memory (frames localised unless you localise them here: options.localize is not
   /// applied to them).
-  static Dataset from_clips(std::vector<Clip<T>> clips, const DatasetOptions& options = {}) {
+  template <class Labeller = AutoLabeller>
+  static Dataset from_clips(std::vector<Clip<T>> clips, const DatasetOptions& options = {},
+                            const Labeller& labeller = {}) {
+    static_assert(TrainingLabeller<Labeller, T>,
+                  "freemo TrainingLabeller: missing `int label(const Tensor<T>& window, const Clip<T>& clip, const "
+                  "DatasetOptions&) const`");
     options.validate();
     Dataset d;
     d.opt_ = options;
@@ -565,9 +594,6 @@ class Dataset {
     const std::size_t half = options.window;
     for (std::size_t i = 0; i < d.clips_.size(); ++i) {
       const Clip<T>& c = d.clips_[i];
-      const AutoLabelOptions lo = options.labels ? *options.labels
-                                                 : auto_label_options_for(c.speaker.empty() ? options.default_speaker
-                                                                                            : c.speaker);
       Tensor<T> w = Tensor<T>::from_shape({2 * half, dims});
       for (std::size_t s : window_starts(c.frames.shape()[0], half, options.stride, options.official_range)) {
         if ((s + half) * d.rows_per_frame_ >= c.features.shape()[0]) {  // no feature row for M_i at all
@@ -575,7 +601,10 @@ class Dataset {
           continue;
         }
         std::copy(c.frames.data() + s * dims, c.frames.data() + (s + 2 * half) * dims, w.data());
-        const int label = auto_label(w, lo);
+        const int label = labeller.label(w, c, options);
+        if (label < -1 || label > 1)
+          throw value_error("Dataset: the labeller gave " + std::to_string(label) + " for a window of clip '" +
+                            c.name + "' (labels are 1, 0 or -1)");
         const WindowRef r{static_cast<std::uint32_t>(i), static_cast<std::uint32_t>(s),
                           static_cast<std::int8_t>(label)};
         d.windows_[static_cast<std::size_t>(c.split)].push_back(r);
