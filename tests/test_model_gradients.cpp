@@ -11,6 +11,7 @@
 #include <type_traits>
 #include <vector>
 
+#include "freemo/model/gradcheck.hpp"
 #include "freemo/model/presets.hpp"
 #include "freemo/nn/gradcheck.hpp"
 
@@ -83,37 +84,16 @@ void check_objective_gradient(Mode mode, ZeroLatentLoss form, bool latent = true
     CHECK(L.rhythm == 0);
   }
 
-  // Up to 6 elements of every parameter tensor.
-  std::set<std::size_t> chosen;
-  Rng pick(5);
-  for (const auto& info : model.table().parameters)
-    for (int k = 0; k < 6; ++k)
-      chosen.insert(info.offset + static_cast<std::size_t>(pick.uniform01() * static_cast<double>(info.size())) %
-                                      info.size());
-  const std::vector<std::size_t> idx(chosen.begin(), chosen.end());
-  std::vector<double> x(idx.size()), analytic(idx.size());
-  for (std::size_t k = 0; k < idx.size(); ++k) {
-    x[k] = model.parameters()[idx[k]];
-    analytic[k] = model.gradients()[idx[k]];
-  }
-  std::vector<double> params(model.parameters().begin(), model.parameters().end());
-  auto f = [&](std::span<const double> sel) {
-    for (std::size_t k = 0; k < idx.size(); ++k) params[idx[k]] = sel[k];
-    Outputs<double> o;
-    Net::Workspace w;
-    const auto r = model.net().objective(ctx, nn::Weights<double>{params.data(), nullptr, nullptr}, mode, in, opt,
-                                         step, nullptr, o, w);
-    for (std::size_t k = 0; k < idx.size(); ++k) params[idx[k]] = x[k];
-    return r.total;
-  };
+  // Up to 6 elements of every parameter tensor, by central differences of the whole objective.
   nn::GradcheckOptions go;
   go.step = 1e-6;
   go.rtol = 1e-5;
   go.atol = 1e-8;
-  const auto res = nn::check_gradient(f, x, analytic, "parameters", go);
+  go.seed = 5;
+  const auto res = freemo::model::check_objective_gradient(model, mode, in, opt, step, ctx, 6, go);
   INFO(res);
   CHECK(res.passed);
-  CHECK(res.checked == idx.size());
+  CHECK(res.checked >= 6 * 20);
 }
 
 }  // namespace

@@ -9,6 +9,7 @@
 #include <doctest/doctest.h>
 
 #include <cmath>
+#include <numbers>
 #include <string>
 #include <vector>
 
@@ -59,6 +60,19 @@ Window<T> window(std::size_t B, Rng& rng) {
   return Window<T>{randn({B, 4, 5}), randn({B, 4, 5}), {}, randn({B, 3, 100}), randn({B, 3})};
 }
 
+/// The whole objective's gradient in both modes, by central differences (model::check_objective_gradient).
+template <class Net>
+void check_both_modes(Parameters<Net>& model, const Window<double>& in, const LossOptions& opt = paper_loss_options()) {
+  nn::GradcheckOptions go;
+  go.rtol = 1e-5;
+  go.atol = 1e-8;
+  for (const Mode mode : {Mode::trans, Mode::zero}) {
+    const auto r = check_objective_gradient(model, mode, in, opt, 20000, nn::Context{true, 99}, 6, go);
+    INFO(r);
+    CHECK(r.passed);
+  }
+}
+
 }  // namespace
 
 TEST_CASE("policy buffers: named, allocated and initialised as torch's BatchNorm1d") {
@@ -107,15 +121,7 @@ TEST_CASE("policy buffers: the objective's gradient through BatchNorm's batch st
   Parameters<TinyBn<double>> model(TinyBn<double>{}, 3);
   Rng rng(11);
   for (auto& p : model.parameters()) p += 0.2 * rng.normal();
-  const Window<double> in = window<double>(3, rng);
-  nn::GradcheckOptions go;
-  go.rtol = 1e-5;
-  go.atol = 1e-8;
-  for (const Mode mode : {Mode::trans, Mode::zero}) {
-    const auto r = check_objective_gradient(model, mode, in, paper_loss_options(), 20000, nn::Context{true, 99}, 6, go);
-    INFO(r);
-    CHECK(r.passed);
-  }
+  check_both_modes(model, window<double>(3, rng));
 }
 
 TEST_CASE("policy buffers: checkpoints carry them; the trainer's statistics do not depend on the thread count") {
@@ -194,13 +200,8 @@ TEST_CASE("objective: an extra term's gradient reaches every output, with its ow
   Rng rng(11);
   for (auto& p : model.parameters()) p += 0.2 * rng.normal();
   const Window<double> in = window<double>(3, rng);
-  nn::GradcheckOptions go;
-  go.rtol = 1e-5;
-  go.atol = 1e-8;
+  check_both_modes(model, in);
   for (const Mode mode : {Mode::trans, Mode::zero}) {
-    const auto r = check_objective_gradient(model, mode, in, paper_loss_options(), 20000, nn::Context{true, 99}, 6, go);
-    INFO(r);
-    CHECK(r.passed);
     Outputs<double> out;
     TinyTerm<double>::Workspace ws;
     const LossTerms L = model.net().objective({}, model.weights(), mode, in, paper_loss_options(), 20000, nullptr,
@@ -213,6 +214,60 @@ TEST_CASE("objective: an extra term's gradient reaches every output, with its ow
     CHECK(L.total == doctest::Approx(paper + 0.7 * list.back().value).epsilon(1e-12));
   }
   CHECK(TinyTerm<double>::type_name().ends_with(",+every_output>"));
+}
+
+namespace {
+/// A posterior distribution of one's own: the diagonal Gaussian with half its spread, z = mu + exp(logvar / 2) eps / 2.
+struct NarrowGaussian {
+  static std::string type_name() { return "NarrowGaussian"; }
+  template <class T>
+  void sample(const Tensor<T>& mu, const Tensor<T>& logvar, const Tensor<T>& eps, Tensor<T>& z) const {
+    z = mu;
+    for (std::size_t i = 0; i < z.size(); ++i)
+      z.data()[i] += T(0.5) * std::exp(logvar.data()[i] / T(2)) * eps.data()[i];
+  }
+  template <class T>
+  void sample_backward(const Tensor<T>& mu, const Tensor<T>& logvar, const Tensor<T>& eps, const Tensor<T>& g_z,
+                       Tensor<T>* g_mu, Tensor<T>* g_logvar) const {
+    if (g_mu) *g_mu = g_z;
+    if (g_logvar) {
+      ensure_shape_like(*g_logvar, mu);
+      for (std::size_t i = 0; i < g_z.size(); ++i)
+        g_logvar->data()[i] = g_z.data()[i] * T(0.25) * std::exp(logvar.data()[i] / T(2)) * eps.data()[i];
+    }
+  }
+};
+
+template <class T>
+using TinyNarrow = FreeMo<PoseModeBranch<LstmMotionEncoder<4, 6, 3, 4, T>, ResPosteriorEncoder<4, 6, 3, T>,
+                                         AddLatentDecoder<3, 3, 4, 6, 6, T>, LstmMotionDecoder<4, 6, 4, T>,
+                                         StandardNormalPrior<3, T>, NarrowGaussian>,
+                          RhythmicBranch<Audio2Pose<3, 4, 4, 4, 4, 4, 4, 5, T>>>;
+}  // namespace
+
+TEST_CASE("posterior distribution: one's own reparameterisation, its gradient through the whole objective") {
+  Parameters<TinyNarrow<double>> model(TinyNarrow<double>{}, 3);
+  Rng rng(11);
+  for (auto& p : model.parameters()) p += 0.2 * rng.normal();
+  const Window<double> in = window<double>(3, rng);
+  LossOptions opt = paper_loss_options();
+  opt.kl_tolerance = 0;
+  check_both_modes(model, in, opt);
+  Outputs<double> out;
+  TinyNarrow<double>::Workspace ws;
+  model.net().objective({}, model.weights(), Mode::trans, in, opt, 20000, nullptr, out, ws);
+  for (std::size_t i = 0; i < out.z.size(); ++i)
+    CHECK(out.z.data()[i] ==
+          doctest::Approx(out.mu.data()[i] + 0.5 * std::exp(out.logvar.data()[i] / 2) * in.noise.data()[i]));
+  CHECK(TinyNarrow<double>::type_name().find(",NarrowGaussian") != std::string::npos);
+  // The default's log-density against the closed form.
+  const Tensor<double> lq = DiagonalGaussian{}.log_density(out.z, out.mu, out.logvar);
+  double ref = 0;
+  for (std::size_t j = 0; j < 3; ++j) {
+    const double d = out.z(0, j) - out.mu(0, j), lv = out.logvar(0, j);
+    ref += -0.5 * (d * d / std::exp(lv) + lv + std::log(2 * std::numbers::pi));
+  }
+  CHECK(lq(0) == doctest::Approx(ref).epsilon(1e-12));
 }
 
 }  // namespace test_policy_composition

@@ -2,7 +2,8 @@
 // against its role's concept at this composition point, with compile-time offsets into the model's one parameter
 // buffer and PyTorch-like dotted names ("encoder.rnn.weight_ih_l0", ...).
 //
-//   PoseModeBranch<Enc, PostEnc, LatDec, Dec, Prior>  members encoder, posterior, latent_decoder, decoder, prior
+//   PoseModeBranch<Enc, PostEnc, LatDec, Dec, Prior, Q>  members encoder, posterior, latent_decoder, decoder, prior
+//                                                     and the posterior distribution Q (DiagonalGaussian by default)
 //                                                     (parameters in that order; a prior may have its own)
 //   RhythmicBranch<Gr>                                member generator
 #pragma once
@@ -50,10 +51,14 @@ consteval bool check_pose_mode_branch() {
   }
 }
 
-template <class Enc, class PostEnc, class LatDec, class Dec, class Pr>
+template <class Enc, class PostEnc, class LatDec, class Dec, class Pr, class Q = DiagonalGaussian>
 struct PoseModeBranch {
   static_assert(check_pose_mode_branch<Enc, PostEnc, LatDec, Dec, Pr>(),
                 "PoseModeBranch<Enc, PostEnc, LatDec, Dec, Prior>: see the first message above");
+  static_assert(PosteriorDistribution<Q, typename Enc::scalar_type>,
+                "freemo PosteriorDistribution: missing `void sample(const Tensor<T>& mu, const Tensor<T>& logvar, const "
+                "Tensor<T>& eps, Tensor<T>& z) const` or `void sample_backward(mu, logvar, eps, const Tensor<T>& "
+                "grad_z, Tensor<T>* grad_mu, Tensor<T>* grad_logvar) const`");
   using scalar_type = typename Enc::scalar_type;
   using T = scalar_type;
 
@@ -61,31 +66,26 @@ struct PoseModeBranch {
                                style_dim = Enc::style_dim, latent_dim = PostEnc::latent_dim;
   using code_type = latent_code_t<LatDec>;
   // The prior comes last, so a prior without parameters leaves the paper model's layout (and its checkpoints) as is.
-  static constexpr auto off = detail::offsets<Enc, PostEnc, LatDec, Dec, Pr>();
-  static constexpr std::size_t parameter_count = off[4] + nn::parameter_count_v<Pr>;
-  static constexpr auto boff = detail::buffer_offsets<Enc, PostEnc, LatDec, Dec, Pr>();
-  static constexpr std::size_t buffer_count = boff[4] + nn::buffer_count_v<Pr>;
-
   Enc encoder{};
   PostEnc posterior{};
   LatDec latent_decoder{};
   Dec decoder{};
   Pr prior{};
+  Q distribution{};  ///< q(z | tau) over the posterior encoder's outputs (no parameters)
+  using distribution_type = Q;
 
-  void describe(ParameterTable& t, const Scope& s) const {
-    detail::describe_at(encoder, t, s, "encoder", off[0], boff[0]);
-    detail::describe_at(posterior, t, s, "posterior", off[1], boff[1]);
-    detail::describe_at(latent_decoder, t, s, "latent_decoder", off[2], boff[2]);
-    detail::describe_at(decoder, t, s, "decoder", off[3], boff[3]);
-    detail::describe_at(prior, t, s, "prior", off[4], boff[4]);
-  }
-  void initialize(T* p, T* b, Rng& rng) const {
-    detail::initialize_at(encoder, p, rng, off[0], b, boff[0]);
-    detail::initialize_at(posterior, p, rng, off[1], b, boff[1]);
-    detail::initialize_at(latent_decoder, p, rng, off[2], b, boff[2]);
-    detail::initialize_at(decoder, p, rng, off[3], b, boff[3]);
-    detail::initialize_at(prior, p, rng, off[4], b, boff[4]);
-  }
+  using members = detail::Members<detail::Member<"encoder", &PoseModeBranch::encoder>,
+                                  detail::Member<"posterior", &PoseModeBranch::posterior>,
+                                  detail::Member<"latent_decoder", &PoseModeBranch::latent_decoder>,
+                                  detail::Member<"decoder", &PoseModeBranch::decoder>,
+                                  detail::Member<"prior", &PoseModeBranch::prior>>;
+  static constexpr auto off = members::param_offsets;
+  static constexpr std::size_t parameter_count = members::parameter_count;
+  static constexpr auto boff = members::buffer_offsets;
+  static constexpr std::size_t buffer_count = members::buffer_count;
+
+  void describe(ParameterTable& t, const Scope& s) const { members::describe(*this, t, s); }
+  void initialize(T* p, T* b, Rng& rng) const { members::initialize(*this, p, b, rng); }
 };
 
 template <class Gr>

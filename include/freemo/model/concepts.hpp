@@ -24,14 +24,18 @@
 // `initialize(T* params, T* buffers, Rng&)`.
 #pragma once
 
+#include <algorithm>
+#include <cmath>
 #include <concepts>
 #include <cstddef>
+#include <string>
 #include <type_traits>
 #include <vector>
 
 #include "freemo/core/random.hpp"
 #include "freemo/core/tensor.hpp"
 #include "freemo/nn/layer.hpp"
+#include "freemo/nn/loss.hpp"
 #include "freemo/nn/recurrent.hpp"
 
 namespace freemo::model {
@@ -156,6 +160,49 @@ concept PosteriorEncoder = Part<H> && requires {
   { H::style_dim } -> std::convertible_to<std::size_t>;
   { H::latent_dim } -> std::convertible_to<std::size_t>;
 } && role_detail::posterior_forward<H> && role_detail::posterior_backward<H>;
+
+/// q(z | tau): the distribution the posterior encoder's two outputs parameterise (mu, logvar: each (B, L)), as
+/// the objective uses it: sample(mu, logvar, eps, z) draws z from the noise eps ~ N(0, I) (the reparameterisation),
+/// sample_backward(mu, logvar, eps, grad_z, grad_mu*, grad_logvar*) writes its gradients. The prior's divergence
+/// (Prior::divergence) receives the same two tensors and the draw.
+template <class Q, class T>
+concept PosteriorDistribution = requires(const Q& q, const Tensor<T>& x, Tensor<T>& y, Tensor<T>* gx) {
+  q.sample(x, x, x, y);
+  q.sample_backward(x, x, x, x, gx, gx);
+};
+
+/// The diagonal Gaussian N(mu, exp(logvar)), the paper's posterior (eq. 4): z = mu + exp(logvar / 2) eps (official
+/// `reparameterize`), and its log-density for Monte Carlo divergences.
+struct DiagonalGaussian {
+  static std::string type_name() { return "DiagonalGaussian"; }
+  template <class T>
+  void sample(const Tensor<T>& mu, const Tensor<T>& logvar, const Tensor<T>& eps, Tensor<T>& z) const {
+    nn::reparameterize(mu, logvar, eps, z);
+  }
+  template <class T>
+  void sample_backward(const Tensor<T>& mu, const Tensor<T>& logvar, const Tensor<T>& eps, const Tensor<T>& g_z,
+                       Tensor<T>* g_mu, Tensor<T>* g_logvar) const {
+    nn::reparameterize_backward(mu, logvar, eps, g_z, g_mu, g_logvar);
+  }
+  /// log q(z) per row (B,): sum_j -((z - mu)^2 / exp(logvar) + logvar + log 2 pi) / 2.
+  template <class T>
+  Tensor<T> log_density(const Tensor<T>& z, const Tensor<T>& mu, const Tensor<T>& logvar) const {
+    require_same_shape("DiagonalGaussian::log_density", "z", z, "mu", mu);
+    require_same_shape("DiagonalGaussian::log_density", "logvar", logvar, "mu", mu);
+    const std::size_t B = mu.shape()[0], L = mu.size() / std::max<std::size_t>(B, 1);
+    Tensor<T> out = Tensor<T>::from_shape({B});
+    for (std::size_t b = 0; b < B; ++b) {
+      double s = 0;
+      for (std::size_t j = 0; j < L; ++j) {
+        const double d = static_cast<double>(z.data()[b * L + j]) - static_cast<double>(mu.data()[b * L + j]);
+        const double lv = static_cast<double>(logvar.data()[b * L + j]);
+        s += -0.5 * (d * d * std::exp(-lv) + lv + std::log(2 * 3.14159265358979323846));
+      }
+      out.data()[b] = static_cast<T>(s);
+    }
+    return out;
+  }
+};
 
 /// h_dec: forward(ctx, w, z (B,L), his_embedding (B,E), code_type&, ws) and its backward(w, grads, grad_code,
 /// grad_z*, grad_his_embedding*, ws); reconstruct(ctx, w, embedding (B,E), code_type&, ws) (the reconstruction

@@ -223,6 +223,12 @@ struct FreeMo {
   using Dec = std::remove_cvref_t<decltype(PoseBranch::decoder)>;
   using Gr = std::remove_cvref_t<decltype(RhythmBranch::generator)>;
   using Pr = std::remove_cvref_t<decltype(PoseBranch::prior)>;
+  using Dist = decltype([] {
+    if constexpr (requires { typename PoseBranch::distribution_type; })
+      return typename PoseBranch::distribution_type{};
+    else
+      return DiagonalGaussian{};
+  }());
   using Code = latent_code_t<LatDec>;
   static constexpr bool prior_has_parameters = nn::parameter_count_v<Pr> != 0;
 
@@ -253,6 +259,7 @@ struct FreeMo {
   static std::string type_name() {
     return std::string("FreeMo<") + nn::scalar_name<T>() + "," + nn::layer_type_name<Enc>() + "," + nn::layer_type_name<Post>() + "," +
            nn::layer_type_name<LatDec>() + "," + nn::layer_type_name<Dec>() + "," + nn::layer_type_name<Gr>() +
+           (std::is_same_v<Dist, DiagonalGaussian> ? std::string() : "," + nn::layer_type_name<Dist>()) +
            (std::is_same_v<Fusion, AdditiveFusion> ? std::string() : "," + nn::layer_type_name<Fusion>()) +
            Objective::type_suffix() + ">";
   }
@@ -319,7 +326,7 @@ struct FreeMo {
         Rng rng(ctx.child(3).seed);
         ws.eps = nn::standard_normal<T>(shape_of(out.mu), rng);
       }
-      nn::reparameterize(out.mu, out.logvar, ws.eps, out.z);
+      distribution().sample(out.mu, out.logvar, ws.eps, out.z);
     } else {
       out.z = Tensor<T>::from_shape(shape_of(out.mu));
       out.z.fill(T(0));
@@ -432,6 +439,14 @@ struct FreeMo {
     return L;
   }
 
+  /// q(z | tau): the pose branch's `distribution`, or the diagonal Gaussian.
+  [[nodiscard]] Dist distribution() const {
+    if constexpr (requires { pose.distribution; })
+      return pose.distribution;
+    else
+      return Dist{};
+  }
+
   /// dst += w src (src empty: nothing; dst empty: w src).
   static void add_scaled(Tensor<T>& dst, const Tensor<T>& src, T w) {
     if (!detail::holds_values(src)) return;
@@ -491,7 +506,7 @@ struct FreeMo {
     ws.g_logvar = g.logvar;
     if (sampled) {
       if (detail::holds_values(g.z)) as_vector(ws.g_z) += as_vector(g.z);
-      nn::reparameterize_backward(out.mu, out.logvar, ws.eps, ws.g_z, &ws.g_mu2, &ws.g_logvar2);
+      distribution().sample_backward(out.mu, out.logvar, ws.eps, ws.g_z, &ws.g_mu2, &ws.g_logvar2);
       as_vector(ws.g_mu) += as_vector(ws.g_mu2);
       as_vector(ws.g_logvar) += as_vector(ws.g_logvar2);
     }

@@ -54,12 +54,14 @@ struct RecurrentMotionEncoder {
   using Rnn = RnnLayer;
   using Fc = nn::Linear<H, C + S, T>;
   using Norm = nn::LayerNorm<S, T>;
-  static constexpr auto off = detail::offsets<Rnn, Fc, Norm>();
-  static constexpr std::size_t parameter_count = off[2] + Norm::parameter_count;
-
   Rnn rnn{};
   Fc fc{};
   Norm style_norm{};
+  /// The parts, declared once: offsets, names and initialisation come from this list.
+  using members = detail::Members<detail::Member<"rnn", &RecurrentMotionEncoder::rnn>, detail::Member<"fc", &RecurrentMotionEncoder::fc>, detail::Member<"style_norm", &RecurrentMotionEncoder::style_norm>>;
+  static constexpr auto off = members::param_offsets;
+  static constexpr std::size_t parameter_count = members::parameter_count;
+  static constexpr std::size_t buffer_count = members::buffer_count;
 
   struct workspace_type {
     typename Rnn::workspace_type rnn;
@@ -72,16 +74,8 @@ struct RecurrentMotionEncoder {
     return "RecurrentMotionEncoder<" + nn::layer_type_name<RnnLayer>() + "," + std::to_string(C) + "," +
            std::to_string(S) + ">";
   }
-  void describe(ParameterTable& t, const Scope& s) const {
-    detail::describe_at(rnn, t, s, "rnn", off[0]);
-    detail::describe_at(fc, t, s, "fc", off[1]);
-    detail::describe_at(style_norm, t, s, "style_norm", off[2]);
-  }
-  void initialize(T* p, T*, Rng& rng) const {
-    detail::initialize_at(rnn, p, rng, off[0]);
-    detail::initialize_at(fc, p, rng, off[1]);
-    detail::initialize_at(style_norm, p, rng, off[2]);
-  }
+  void describe(ParameterTable& t, const Scope& s) const { members::describe(*this, t, s); }
+  void initialize(T* p, T* b, Rng& rng) const { members::initialize(*this, p, b, rng); }
 
   /// motion (B, P, T) -> e (B, C + S), the style half normalised.
   void forward(const Context& ctx, Weights<T> w, const Tensor<T>& motion, Tensor<T>& e, workspace_type& ws) const {
@@ -135,13 +129,15 @@ struct ResPosteriorEncoder {
   using InNorm = nn::LayerNorm<S, T>;
   using Body = nn::Sequential<nn::ResBlock<S, F, T>, nn::LayerNorm<F, T>>;
   using Head = nn::Linear<F, L, T>;
-  static constexpr auto off = detail::offsets<InNorm, Body, Head, Head>();
-  static constexpr std::size_t parameter_count = off[3] + Head::parameter_count;
-
   InNorm input_norm{};
   Body body{};
   Head mu{};
   Head logvar{};
+  /// The parts, declared once: offsets, names and initialisation come from this list.
+  using members = detail::Members<detail::Member<"input_norm", &ResPosteriorEncoder::input_norm>, detail::Member<"body", &ResPosteriorEncoder::body>, detail::Member<"mu", &ResPosteriorEncoder::mu>, detail::Member<"logvar", &ResPosteriorEncoder::logvar>>;
+  static constexpr auto off = members::param_offsets;
+  static constexpr std::size_t parameter_count = members::parameter_count;
+  static constexpr std::size_t buffer_count = members::buffer_count;
 
   struct workspace_type {
     typename InNorm::workspace_type in_norm;
@@ -153,18 +149,8 @@ struct ResPosteriorEncoder {
   static std::string type_name() {
     return "ResPosteriorEncoder<" + std::to_string(S) + "," + std::to_string(F) + "," + std::to_string(L) + ">";
   }
-  void describe(ParameterTable& t, const Scope& s) const {
-    detail::describe_at(input_norm, t, s, "input_norm", off[0]);
-    detail::describe_at(body, t, s, "body", off[1]);
-    detail::describe_at(mu, t, s, "mu", off[2]);
-    detail::describe_at(logvar, t, s, "logvar", off[3]);
-  }
-  void initialize(T* p, T*, Rng& rng) const {
-    detail::initialize_at(input_norm, p, rng, off[0]);
-    detail::initialize_at(body, p, rng, off[1]);
-    detail::initialize_at(mu, p, rng, off[2]);
-    detail::initialize_at(logvar, p, rng, off[3]);
-  }
+  void describe(ParameterTable& t, const Scope& s) const { members::describe(*this, t, s); }
+  void initialize(T* p, T* b, Rng& rng) const { members::initialize(*this, p, b, rng); }
 
   void forward(const Context& ctx, Weights<T> w, const Tensor<T>& his, const Tensor<T>& fut, Tensor<T>& mu_out,
                Tensor<T>& logvar_out, workspace_type& ws) const {
@@ -212,15 +198,17 @@ struct AddLatentDecoder {
   using PostNorm = nn::LayerNorm<S, T>;
   using Code = nn::Sequential<nn::ResBlock<C + S, F, T>, nn::LayerNorm<F, T>>;
   using StateFc = nn::Linear<F, H, T>;
-  static constexpr auto off = detail::offsets<MapNoise, Transition, PostNorm, Code, StateFc, StateFc>();
-  static constexpr std::size_t parameter_count = off[5] + StateFc::parameter_count;
-
   MapNoise map_noise{};
   Transition transition{};
   PostNorm post_norm{};
   Code code{};
   StateFc h_fc{};
   StateFc c_fc{};
+  /// The parts, declared once: offsets, names and initialisation come from this list.
+  using members = detail::Members<detail::Member<"map_noise", &AddLatentDecoder::map_noise>, detail::Member<"transition", &AddLatentDecoder::transition>, detail::Member<"post_norm", &AddLatentDecoder::post_norm>, detail::Member<"code", &AddLatentDecoder::code>, detail::Member<"h_fc", &AddLatentDecoder::h_fc>, detail::Member<"c_fc", &AddLatentDecoder::c_fc>>;
+  static constexpr auto off = members::param_offsets;
+  static constexpr std::size_t parameter_count = members::parameter_count;
+  static constexpr std::size_t buffer_count = members::buffer_count;
 
   struct workspace_type {
     typename MapNoise::workspace_type map;
@@ -237,22 +225,8 @@ struct AddLatentDecoder {
     return "AddLatentDecoder<" + std::to_string(L) + "," + std::to_string(C) + "," + std::to_string(S) + "," +
            std::to_string(F) + "," + std::to_string(H) + ">";
   }
-  void describe(ParameterTable& t, const Scope& s) const {
-    detail::describe_at(map_noise, t, s, "map_noise", off[0]);
-    detail::describe_at(transition, t, s, "transition", off[1]);
-    detail::describe_at(post_norm, t, s, "post_norm", off[2]);
-    detail::describe_at(code, t, s, "code", off[3]);
-    detail::describe_at(h_fc, t, s, "h_fc", off[4]);
-    detail::describe_at(c_fc, t, s, "c_fc", off[5]);
-  }
-  void initialize(T* p, T*, Rng& rng) const {
-    detail::initialize_at(map_noise, p, rng, off[0]);
-    detail::initialize_at(transition, p, rng, off[1]);
-    detail::initialize_at(post_norm, p, rng, off[2]);
-    detail::initialize_at(code, p, rng, off[3]);
-    detail::initialize_at(h_fc, p, rng, off[4]);
-    detail::initialize_at(c_fc, p, rng, off[5]);
-  }
+  void describe(ParameterTable& t, const Scope& s) const { members::describe(*this, t, s); }
+  void initialize(T* p, T* b, Rng& rng) const { members::initialize(*this, p, b, rng); }
 
   /// z (B, L), his_embedding (B, C + S) -> the decoder's initial state and input s_new.
   void forward(const Context& ctx, Weights<T> w, const Tensor<T>& z, const Tensor<T>& his, DecoderCode<T>& out,
@@ -354,11 +328,13 @@ struct LstmMotionDecoder {
   static constexpr std::size_t input_dim = I, hidden_dim = H, pose_dim = P;
   using Rnn = nn::LSTM<I, H, T>;
   using Out = nn::Linear<H, P, T>;
-  static constexpr auto off = detail::offsets<Rnn, Out>();
-  static constexpr std::size_t parameter_count = off[1] + Out::parameter_count;
-
   Rnn rnn{};
   Out out{};
+  /// The parts, declared once: offsets, names and initialisation come from this list.
+  using members = detail::Members<detail::Member<"rnn", &LstmMotionDecoder::rnn>, detail::Member<"out", &LstmMotionDecoder::out>>;
+  static constexpr auto off = members::param_offsets;
+  static constexpr std::size_t parameter_count = members::parameter_count;
+  static constexpr std::size_t buffer_count = members::buffer_count;
 
   struct workspace_type {
     typename Rnn::workspace_type rnn;
@@ -369,14 +345,8 @@ struct LstmMotionDecoder {
   static std::string type_name() {
     return "LstmMotionDecoder<" + std::to_string(I) + "," + std::to_string(H) + "," + std::to_string(P) + ">";
   }
-  void describe(ParameterTable& t, const Scope& s) const {
-    detail::describe_at(rnn, t, s, "rnn", off[0]);
-    detail::describe_at(out, t, s, "out", off[1]);
-  }
-  void initialize(T* p, T*, Rng& rng) const {
-    detail::initialize_at(rnn, p, rng, off[0]);
-    detail::initialize_at(out, p, rng, off[1]);
-  }
+  void describe(ParameterTable& t, const Scope& s) const { members::describe(*this, t, s); }
+  void initialize(T* p, T* b, Rng& rng) const { members::initialize(*this, p, b, rng); }
 
   void forward(const Context& ctx, Weights<T> w, const DecoderCode<T>& code, std::size_t steps, Tensor<T>& motion,
                workspace_type& ws) const {

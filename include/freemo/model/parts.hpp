@@ -6,37 +6,101 @@
 #include <array>
 #include <cstddef>
 #include <string>
+#include <utility>
 
 #include "freemo/core/tensor.hpp"
 #include "freemo/nn/layer.hpp"
 
 namespace freemo::model::detail {
 
-/// Exclusive prefix sums of the parameter counts of `Ps...`: where each part's parameters start.
-template <class... Ps>
-constexpr std::array<std::size_t, sizeof...(Ps)> offsets() {
-  std::array<std::size_t, sizeof...(Ps)> counts{nn::parameter_count_v<Ps>...};
-  std::array<std::size_t, sizeof...(Ps)> out{};
+/// Exclusive prefix sums: where each of a list of parts starts, given their sizes.
+template <std::size_t N>
+constexpr std::array<std::size_t, N> exclusive_prefix_sums(const std::array<std::size_t, N>& counts) {
+  std::array<std::size_t, N> out{};
   std::size_t acc = 0;
-  for (std::size_t i = 0; i < sizeof...(Ps); ++i) {
+  for (std::size_t i = 0; i < N; ++i) {
     out[i] = acc;
     acc += counts[i];
   }
   return out;
 }
 
-/// Exclusive prefix sums of the buffer (running statistics) counts of `Ps...`.
+/// Where each part's parameters start (the parameter counts of `Ps...`, summed before it).
+template <class... Ps>
+constexpr std::array<std::size_t, sizeof...(Ps)> offsets() {
+  return exclusive_prefix_sums<sizeof...(Ps)>({nn::parameter_count_v<Ps>...});
+}
+
+/// Where each part's buffers (running statistics) start.
 template <class... Ps>
 constexpr std::array<std::size_t, sizeof...(Ps)> buffer_offsets() {
-  std::array<std::size_t, sizeof...(Ps)> counts{nn::buffer_count_v<Ps>...};
-  std::array<std::size_t, sizeof...(Ps)> out{};
-  std::size_t acc = 0;
-  for (std::size_t i = 0; i < sizeof...(Ps); ++i) {
-    out[i] = acc;
-    acc += counts[i];
-  }
-  return out;
+  return exclusive_prefix_sums<sizeof...(Ps)>({nn::buffer_count_v<Ps>...});
 }
+
+/// A member's name as a template argument (a string literal).
+template <std::size_t N>
+struct MemberName {
+  char text[N];
+  constexpr MemberName(const char (&s)[N]) {  // NOLINT: implicit, so Member<"rnn", ...> reads as it is written
+    for (std::size_t i = 0; i < N; ++i) text[i] = s[i];
+  }
+};
+
+template <class P>
+struct member_pointer_traits;
+template <class Owner, class M>
+struct member_pointer_traits<M Owner::*> {
+  using type = M;
+};
+
+/// One named part of a composite policy: Member<"rnn", &MyEncoder::rnn>.
+template <MemberName Name, auto Pointer>
+struct Member {
+  using type = typename member_pointer_traits<decltype(Pointer)>::type;
+  static constexpr const char* name = Name.text;
+  static constexpr auto pointer = Pointer;
+};
+
+/// The parts of a composite policy, declared once in order: their parameter and buffer offsets and counts, and
+/// describe / initialize over all of them (names "<member>.<its own names>", PyTorch's state_dict order). A policy
+/// lists its members after declaring them:
+///   Rnn rnn{};  Fc fc{};
+///   using members = detail::Members<detail::Member<"rnn", &MyEncoder::rnn>, detail::Member<"fc", &MyEncoder::fc>>;
+///   static constexpr auto off = members::param_offsets;  // members::parameter_count, buffer_offsets, buffer_count
+///   void describe(ParameterTable& t, const Scope& s) const { members::describe(*this, t, s); }
+///   void initialize(T* p, T* b, Rng& rng) const { members::initialize(*this, p, b, rng); }
+template <class... Ms>
+struct Members {
+  static constexpr std::size_t size = sizeof...(Ms);
+  static constexpr auto param_offsets = offsets<typename Ms::type...>();
+  static constexpr auto buffer_offsets = detail::buffer_offsets<typename Ms::type...>();
+  static constexpr std::size_t parameter_count = (std::size_t{0} + ... + nn::parameter_count_v<typename Ms::type>);
+  static constexpr std::size_t buffer_count = (std::size_t{0} + ... + nn::buffer_count_v<typename Ms::type>);
+
+  template <class Owner>
+  static void describe(const Owner& owner, ParameterTable& table, const Scope& scope) {
+    describe_each(owner, table, scope, std::index_sequence_for<Ms...>{});
+  }
+  /// In member order, so the random draws are those of the members' own initialisations one after another.
+  template <class Owner, class T>
+  static void initialize(const Owner& owner, T* params, T* buffers, Rng& rng) {
+    initialize_each(owner, params, buffers, rng, std::index_sequence_for<Ms...>{});
+  }
+
+ private:
+  template <class Owner, std::size_t... I>
+  static void describe_each(const Owner& owner, ParameterTable& table, const Scope& scope,
+                            std::index_sequence<I...>) {
+    (nn::describe_layer(owner.*(Ms::pointer), table, scope.child(Ms::name, param_offsets[I], buffer_offsets[I])),
+     ...);
+  }
+  template <class Owner, class T, std::size_t... I>
+  static void initialize_each(const Owner& owner, T* params, T* buffers, Rng& rng, std::index_sequence<I...>) {
+    (nn::initialize_layer(owner.*(Ms::pointer), params + param_offsets[I],
+                          buffers ? buffers + buffer_offsets[I] : static_cast<T*>(nullptr), rng),
+     ...);
+  }
+};
 
 /// Names and initialises one member at `offset` (and its buffers at `buffer_offset`) under `name`.
 template <class L>
