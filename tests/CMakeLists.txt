@@ -123,6 +123,8 @@ freemo_compile_fail(freemo_branches_swapped "freemo FreeMo: the pose-mode branch
 freemo_compile_fail(optimizer_without_restore "freemo Optimizer: missing `void restore(const io::Checkpoint&)`")
 freemo_compile_fail(loss_term_without_value "freemo LossTerm: missing `double value(Mode, const Window<T>&")
 freemo_compile_fail(streaming_detector_without_decide "freemo StreamingSwitchDetector: missing `int decide(")
+freemo_compile_fail(labeller_without_label "freemo TrainingLabeller: missing `int label(const Tensor<T>& window")
+freemo_compile_fail(distribution_without_backward "freemo PosteriorDistribution: missing `void sample(")
 
 # The positive control must build and run: proves the cases above fail for their own reason.
 add_executable(compile_ok_layer EXCLUDE_FROM_ALL compile_fail/layer_ok.cpp)
