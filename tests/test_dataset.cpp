@@ -460,11 +460,12 @@ TEST_CASE("clip loading errors name the manifest line") {
 }
 
 namespace {
-/// A labeller of one's own, from the window's content: the first frame's x of point 4 plus the last frame's y; it
+/// A labeller of one's own, from the window's content (the first frame's x of point 4 plus the last frame's y); it
 /// counts its calls.
 struct ContentLabeller {
   mutable std::size_t calls = 0;
-  static int rule(double v) { return v > 0 ? 1 : v < -0.5 ? -1 : 0; }
+  /// -1, 0 or 1 from the thousandths of v (so windows get all three).
+  static int rule(double v) { return static_cast<int>(((static_cast<long>(std::floor(v * 1000)) % 3) + 3) % 3) - 1; }
   int label(const Tensor<double>& window, const Clip<double>& clip, const DatasetOptions& options) const {
     REQUIRE(window.shape() == Shape{2 * options.window, clip.frames.shape()[1]});
     ++calls;
@@ -484,7 +485,7 @@ TEST_CASE("a training labeller of one's own decides every window's label; auto_l
       CHECK(w.label == ContentLabeller::rule(f(w.start, 8) + f(w.start + 2 * d.options().window - 1, 9)));
       seen.insert(w.label);
     }
-  CHECK(seen.size() >= 2);
+  CHECK(seen.size() == 3);
   const Dataset<double>& official = fixture_dataset();
   const Dataset<double> again = Dataset<double>::load(load_manifest(fixtures / "manifest.txt"), {}, AutoLabeller{});
   REQUIRE(again.windows(Split::train).size() == official.windows(Split::train).size());
