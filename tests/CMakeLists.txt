@@ -107,7 +107,7 @@ freemo_compile_fail(not_a_layer "freemo layer contract: the type has no member `
 freemo_compile_fail(missing_backward "freemo layer contract: missing `void backward(")
 freemo_compile_fail(mixed_scalar "freemo::nn::Sequential: all layers must use the same scalar_type")
 freemo_compile_fail(gradcheck_float "freemo::nn::gradcheck runs in double precision")
-# The model's roles (include/freemo/model/concepts.hpp, optim/policy.hpp): each stops at the first missing member.
+# The model's roles (include/freemo/model/concepts.hpp, optim/policy.hpp, audio/feature_extractor.hpp): each stops at the first missing member.
 freemo_compile_fail(motion_encoder_without_sizes
                     "freemo MotionEncoder: missing `static constexpr std::size_t pose_dim, content_dim, style_dim`")
 freemo_compile_fail(posterior_without_backward "freemo PosteriorEncoder: missing `void backward(Weights<T>, T* grads")
@@ -125,6 +125,7 @@ freemo_compile_fail(loss_term_without_value "freemo LossTerm: missing `double va
 freemo_compile_fail(streaming_detector_without_decide "freemo StreamingSwitchDetector: missing `int decide(")
 freemo_compile_fail(labeller_without_label "freemo TrainingLabeller: missing `int label(const Tensor<T>& window")
 freemo_compile_fail(distribution_without_backward "freemo PosteriorDistribution: missing `void sample(")
+freemo_compile_fail(feature_extractor_without_rate "freemo FeatureExtractor: missing `double rows_per_second() const`")
 
 # The positive control must build and run: proves the cases above fail for their own reason.
 add_executable(compile_ok_layer EXCLUDE_FROM_ALL compile_fail/layer_ok.cpp)

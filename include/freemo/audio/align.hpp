@@ -27,18 +27,25 @@ namespace freemo::audio {
 
 enum class ChunkPadding { zeros, reflect };
 
-/// options.frame_rate() / motion_fps, which must be a positive whole number (value_error otherwise): 4 for
-/// psf_paper and 1 for psf_dev at 25 fps.
-inline std::size_t feature_frames_per_motion_frame(const MfccOptions& options, double motion_fps) {
-  const double r = options.frame_rate() / motion_fps;
+/// Feature rows per motion frame: rows_per_second / motion_fps, which must be a positive whole number (value_error
+/// otherwise, naming the features as `what`).
+inline std::size_t feature_rows_per_motion_frame(double rows_per_second, double motion_fps,
+                                                 const std::string& what = "the features") {
+  const double r = rows_per_second / motion_fps;
   const double rr = std::round(r);
   if (!(std::isfinite(r) && rr >= 1 && std::abs(r - rr) < 1e-9)) {
     std::ostringstream s;
-    s << "freemo::audio: " << options.name << " features run at " << options.frame_rate()
+    s << "freemo::audio: " << what << " run at " << rows_per_second
       << " frames per second, which is not a whole multiple of " << motion_fps << " motion frames per second";
     throw value_error(s.str());
   }
   return static_cast<std::size_t>(rr);
+}
+
+/// options.frame_rate() / motion_fps, which must be a positive whole number (value_error otherwise): 4 for
+/// psf_paper and 1 for psf_dev at 25 fps.
+inline std::size_t feature_frames_per_motion_frame(const MfccOptions& options, double motion_fps) {
+  return feature_rows_per_motion_frame(options.frame_rate(), motion_fps, options.name + " features");
 }
 
 /// Rows [per_motion_frame * a, per_motion_frame * b) of features (frames, C), padded past its end as `padding` says.

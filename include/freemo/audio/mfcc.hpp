@@ -139,6 +139,9 @@ void log_inplace(C* v, std::size_t n) {
 
 }  // namespace detail
 
+template <class T, class C>
+class MfccStream;  // streaming.hpp
+
 template <class T = float, class C = double>
 class Mfcc {
   static_assert(std::is_same_v<T, float> || std::is_same_v<T, double>, "Mfcc<T, C>: T must be float or double");
@@ -174,6 +177,12 @@ class Mfcc {
   std::size_t num_coefficients() const { return opt_.num_coefficients; }
   std::size_t frame_length() const { return opt_.frame_length; }
   std::size_t frame_shift() const { return opt_.frame_shift; }
+
+  // The feature-extractor role (feature_extractor.hpp); the stream type is defined in streaming.hpp.
+  using stream_type = MfccStream<T, C>;
+  double sample_rate() const { return opt_.sample_rate; }
+  double rows_per_second() const { return opt_.frame_rate(); }
+  std::size_t coefficients() const { return opt_.num_coefficients; }
 
   /// Frames a signal of n samples gives; 0 when n is shorter than one frame (compute then throws).
   std::size_t num_frames(std::size_t n) const {

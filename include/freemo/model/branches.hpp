@@ -30,21 +30,21 @@ consteval bool check_pose_mode_branch() {
                          std::is_same_v<typename LatDec::scalar_type, typename Enc::scalar_type> &&
                          std::is_same_v<typename Dec::scalar_type, typename Enc::scalar_type> &&
                          std::is_same_v<typename Pr::scalar_type, typename Enc::scalar_type>)) {
-    static_assert(role_detail::always_false<Enc>, "PoseModeBranch: all policies must use the same scalar_type");
+    static_assert(freemo::always_false<Enc>, "PoseModeBranch: all policies must use the same scalar_type");
     return false;
   } else if constexpr (PostEnc::style_dim != Enc::style_dim) {
-    static_assert(role_detail::always_false<Enc>, "PoseModeBranch: posterior style_dim != encoder style_dim");
+    static_assert(freemo::always_false<Enc>, "PoseModeBranch: posterior style_dim != encoder style_dim");
     return false;
   } else if constexpr (LatDec::content_dim != Enc::content_dim || LatDec::style_dim != Enc::style_dim) {
-    static_assert(role_detail::always_false<Enc>,
+    static_assert(freemo::always_false<Enc>,
                   "PoseModeBranch: latent decoder content/style sizes differ from the encoder's");
     return false;
   } else if constexpr (LatDec::latent_dim != PostEnc::latent_dim || Pr::latent_dim != PostEnc::latent_dim) {
-    static_assert(role_detail::always_false<Enc>,
+    static_assert(freemo::always_false<Enc>,
                   "PoseModeBranch: posterior, latent decoder and prior must agree on latent_dim");
     return false;
   } else if constexpr (Dec::pose_dim != Enc::pose_dim) {
-    static_assert(role_detail::always_false<Enc>, "PoseModeBranch: decoder pose_dim != encoder pose_dim");
+    static_assert(freemo::always_false<Enc>, "PoseModeBranch: decoder pose_dim != encoder pose_dim");
     return false;
   } else {
     return true;

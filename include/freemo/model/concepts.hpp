@@ -34,6 +34,7 @@
 
 #include "freemo/core/random.hpp"
 #include "freemo/core/tensor.hpp"
+#include "freemo/core/traits.hpp"
 #include "freemo/nn/layer.hpp"
 #include "freemo/nn/loss.hpp"
 #include "freemo/nn/recurrent.hpp"
@@ -89,8 +90,6 @@ concept Part = requires {
                (nn::parameter_count_v<P> == 0 || (nn::detail::has_describe<P> && nn::detail::has_initialize<P>));
 
 namespace role_detail {
-template <class>
-inline constexpr bool always_false = false;
 
 template <class P>
 concept has_scalar = requires { typename P::scalar_type; } && std::floating_point<typename P::scalar_type>;
@@ -249,7 +248,7 @@ concept SwitchDetector = requires(const S& s) {
 // ---- readable checks: the first missing requirement, in one sentence ----------------------------------------------
 
 #define FREEMO_ROLE_FAIL(P, message)                         \
-  static_assert(role_detail::always_false<P>, message); \
+  static_assert(freemo::always_false<P>, message); \
   return false
 
 template <class E>

@@ -92,18 +92,18 @@ concept LossTerm = requires(const L& l, Mode mode, const Window<T>& in, const Ou
 template <class L, class T>
 consteval bool check_loss_term() {
   if constexpr (!requires { { L::name() } -> std::convertible_to<std::string>; }) {
-    static_assert(role_detail::always_false<L>, "freemo LossTerm: missing `static std::string name()`");
+    static_assert(freemo::always_false<L>, "freemo LossTerm: missing `static std::string name()`");
     return false;
   } else if constexpr (!requires(const L& l, std::uint64_t step) {
                          { l.weight_at(step) } -> std::convertible_to<double>;
                        }) {
-    static_assert(role_detail::always_false<L>, "freemo LossTerm: missing `double weight_at(std::uint64_t step) const`");
+    static_assert(freemo::always_false<L>, "freemo LossTerm: missing `double weight_at(std::uint64_t step) const`");
     return false;
   } else if constexpr (!requires(const L& l, Mode m) { { l.applies(m) } -> std::convertible_to<bool>; }) {
-    static_assert(role_detail::always_false<L>, "freemo LossTerm: missing `bool applies(Mode) const`");
+    static_assert(freemo::always_false<L>, "freemo LossTerm: missing `bool applies(Mode) const`");
     return false;
   } else if constexpr (!LossTerm<L, T>) {
-    static_assert(role_detail::always_false<L>,
+    static_assert(freemo::always_false<L>,
                   "freemo LossTerm: missing `double value(Mode, const Window<T>&, const Outputs<T>&, "
                   "LossGradients<T>* g) const`");
     return false;
@@ -160,7 +160,7 @@ consteval bool check_freemo() {
                   PoseBranch::parameter_count;
                   PoseBranch::off[4];
                 }) {
-    static_assert(role_detail::always_false<PoseBranch>,
+    static_assert(freemo::always_false<PoseBranch>,
                   "freemo FreeMo: the pose-mode branch (first argument) needs scalar_type, pose_dim, content_dim, "
                   "style_dim, latent_dim, parameter_count and the offsets `off[0..4]` (use PoseModeBranch<...>)");
     return false;
@@ -171,7 +171,7 @@ consteval bool check_freemo() {
                          p.decoder;
                          p.prior;
                        }) {
-    static_assert(role_detail::always_false<PoseBranch>,
+    static_assert(freemo::always_false<PoseBranch>,
                   "freemo FreeMo: the pose-mode branch (first argument) needs the members encoder, posterior, "
                   "latent_decoder, decoder and prior");
     return false;
@@ -182,15 +182,15 @@ consteval bool check_freemo() {
                          RhythmBranch::parameter_count;
                          r.generator;
                        }) {
-    static_assert(role_detail::always_false<RhythmBranch>,
+    static_assert(freemo::always_false<RhythmBranch>,
                   "freemo FreeMo: the rhythmic branch (second argument) needs scalar_type, audio_dim, pose_dim, "
                   "parameter_count and the member `generator` (use RhythmicBranch<...>)");
     return false;
   } else if constexpr (!std::is_same_v<typename RhythmBranch::scalar_type, typename PoseBranch::scalar_type>) {
-    static_assert(role_detail::always_false<RhythmBranch>, "freemo FreeMo: both branches need one scalar_type");
+    static_assert(freemo::always_false<RhythmBranch>, "freemo FreeMo: both branches need one scalar_type");
     return false;
   } else if constexpr (RhythmBranch::pose_dim != PoseBranch::pose_dim) {
-    static_assert(role_detail::always_false<RhythmBranch>, "freemo FreeMo: the branches' pose_dim differ");
+    static_assert(freemo::always_false<RhythmBranch>, "freemo FreeMo: the branches' pose_dim differ");
     return false;
   } else {
     return true;
@@ -231,6 +231,8 @@ struct FreeMo {
   }());
   using Code = latent_code_t<LatDec>;
   static constexpr bool prior_has_parameters = nn::parameter_count_v<Pr> != 0;
+  /// Where the prior's parameters lie in the flat parameter memory: [prior_offset, prior_offset + prior_parameter_count).
+  static constexpr std::size_t prior_offset = PoseBranch::off[4], prior_parameter_count = nn::parameter_count_v<Pr>;
 
   PoseBranch pose{};
   RhythmBranch rhythm{};

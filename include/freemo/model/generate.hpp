@@ -24,6 +24,7 @@
 #include <vector>
 
 #include "freemo/audio/align.hpp"
+#include "freemo/audio/feature_extractor.hpp"
 #include "freemo/audio/mfcc_options.hpp"
 #include "freemo/audio/mfcc.hpp"
 #include "freemo/audio/streaming.hpp"
@@ -221,25 +222,29 @@ Tensor<typename Net::scalar_type> generate(const Net& net, Weights<typename Net:
 }
 
 /// Streaming generation: audio in, one second (T frames) of motion out as soon as its features are complete, the
-/// same numbers as `generate` on the whole signal (the features come from audio::MfccStream, which matches
-/// Mfcc::compute bit for bit). The switch codes come from `Detector` (streaming_switch.hpp): codes given ahead
-/// (FixedCodes: a transcript, a manual string, Bernoulli draws; a std::vector<int> converts to it), or a detector
-/// of one's own that decides each chunk from the audio received so far.
-template <class Net, class Detector = FixedCodes>
+/// same numbers as `generate` on the whole signal (the features come from the extractor's stream, which matches its
+/// compute bit for bit: audio::MfccStream for audio::Mfcc, the default). The switch codes come from `Detector`
+/// (streaming_switch.hpp): codes given ahead (FixedCodes: a transcript, a manual string, Bernoulli draws; a
+/// std::vector<int> converts to it), or a detector of one's own that decides each chunk from the audio received so
+/// far. `Features` is any audio::StreamingFeatureExtractor (audio/feature_extractor.hpp).
+template <class Net, class Detector = FixedCodes, class Features = audio::Mfcc<typename Net::scalar_type, double>>
 class StreamingGenerator {
   static_assert(check_streaming_switch_detector<Detector, typename Net::scalar_type>(),
                 "StreamingGenerator<Net, Detector>: see the message above");
+  static_assert(audio::check_streaming_feature_extractor<Features, typename Net::scalar_type>(),
+                "StreamingGenerator<Net, Detector, Features>: see the message above");
 
  public:
   using T = typename Net::scalar_type;
-  using Extractor = audio::Mfcc<T, double>;
+  using Extractor = Features;
 
-  /// `mfcc` computes the model's features (the model's training preset); it and the model must outlive this.
-  StreamingGenerator(const Net& net, Weights<T> w, const motion::NormStats<T>& stats, const Extractor& mfcc,
+  /// `features` computes the model's features (for the kit's models, audio::Mfcc of the model's training preset); it
+  /// and the model must outlive this.
+  StreamingGenerator(const Net& net, Weights<T> w, const motion::NormStats<T>& stats, const Extractor& features,
                      Detector detector, const Tensor<T>& initial, const GenerateOptions& options = {})
-      : gen_(net, w, stats, initial, options), stream_(mfcc), detector_(std::move(detector)),
-        coeffs_(mfcc.options().num_coefficients),
-        rows_per_frame_(audio::feature_frames_per_motion_frame(mfcc.options(), options.fps)) {
+      : gen_(net, w, stats, initial, options), stream_(features), detector_(std::move(detector)),
+        coeffs_(static_cast<std::size_t>(features.coefficients())),
+        rows_per_frame_(audio::feature_rows_per_motion_frame(features.rows_per_second(), options.fps)) {
     if (coeffs_ != Net::audio_dim)
       throw shape_error("StreamingGenerator: the features have " + std::to_string(coeffs_) +
                         " coefficients, the model takes " + std::to_string(Net::audio_dim));
@@ -285,7 +290,7 @@ class StreamingGenerator {
   }
 
   Generator<Net> gen_;
-  audio::MfccStream<T, double> stream_;
+  typename Features::stream_type stream_;
   Detector detector_;
   std::size_t coeffs_, rows_per_frame_;
   std::vector<T> rows_;      ///< feature rows not yet used, from row first_

@@ -9,32 +9,21 @@
 #include <utility>
 
 #include "freemo/core/tensor.hpp"
+#include "freemo/core/traits.hpp"
 #include "freemo/nn/layer.hpp"
 
 namespace freemo::model::detail {
 
-/// Exclusive prefix sums: where each of a list of parts starts, given their sizes.
-template <std::size_t N>
-constexpr std::array<std::size_t, N> exclusive_prefix_sums(const std::array<std::size_t, N>& counts) {
-  std::array<std::size_t, N> out{};
-  std::size_t acc = 0;
-  for (std::size_t i = 0; i < N; ++i) {
-    out[i] = acc;
-    acc += counts[i];
-  }
-  return out;
-}
-
 /// Where each part's parameters start (the parameter counts of `Ps...`, summed before it).
 template <class... Ps>
 constexpr std::array<std::size_t, sizeof...(Ps)> offsets() {
-  return exclusive_prefix_sums<sizeof...(Ps)>({nn::parameter_count_v<Ps>...});
+  return freemo::exclusive_prefix_sums<sizeof...(Ps)>({nn::parameter_count_v<Ps>...});
 }
 
 /// Where each part's buffers (running statistics) start.
 template <class... Ps>
 constexpr std::array<std::size_t, sizeof...(Ps)> buffer_offsets() {
-  return exclusive_prefix_sums<sizeof...(Ps)>({nn::buffer_count_v<Ps>...});
+  return freemo::exclusive_prefix_sums<sizeof...(Ps)>({nn::buffer_count_v<Ps>...});
 }
 
 /// A member's name as a template argument (a string literal).

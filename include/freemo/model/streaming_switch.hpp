@@ -21,6 +21,7 @@
 #include <vector>
 
 #include "freemo/core/error.hpp"
+#include "freemo/core/traits.hpp"
 
 namespace freemo::model {
 
@@ -31,22 +32,17 @@ concept StreamingSwitchDetector = requires(D& d, std::span<const float> samples,
   { d.decide(chunk, features, coeffs) } -> std::convertible_to<int>;
 };
 
-namespace streaming_detail {
-template <class>
-inline constexpr bool always_false = false;
-}  // namespace streaming_detail
-
 /// The first member a streaming detector lacks, in one sentence.
 template <class D, class T>
 consteval bool check_streaming_switch_detector() {
   if constexpr (!requires(D& d, std::span<const float> samples) { d.observe(samples); }) {
-    static_assert(streaming_detail::always_false<D>,
+    static_assert(freemo::always_false<D>,
                   "freemo StreamingSwitchDetector: missing `void observe(std::span<const float> samples)`");
     return false;
   } else if constexpr (!requires(D& d, std::size_t chunk, std::span<const T> features, std::size_t coeffs) {
                          { d.decide(chunk, features, coeffs) } -> std::convertible_to<int>;
                        }) {
-    static_assert(streaming_detail::always_false<D>,
+    static_assert(freemo::always_false<D>,
                   "freemo StreamingSwitchDetector: missing `int decide(std::size_t chunk, std::span<const T> "
                   "features, std::size_t coefficients)`");
     return false;

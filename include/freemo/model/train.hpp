@@ -372,7 +372,7 @@ class Trainer {
     std::vector<Window<T>> in;
     std::vector<AlignedVector<T>> grads;
     std::vector<LossGradients<T>> g;
-    AlignedVector<T> loss_grads;  ///< the loss's own parameter gradients (a prior with parameters); else empty
+    AlignedVector<T> loss_grads;  ///< the loss's own parameter gradients (a prior with parameters: its slice); else empty
     AlignedVector<T> running;     ///< the running statistics as this mode's first shard updates them
     std::size_t used = 0;  ///< shards whose gradient buffers the last backward filled
     std::size_t shards = 0, batch = 0;
@@ -454,8 +454,10 @@ class Trainer {
       // A prior with parameters adds their gradients from the loss (once per mode's whole batch) here.
       T* loss_grads = nullptr;
       if constexpr (Net::prior_has_parameters) {
-        if (backward) {
-          m.loss_grads.assign(Net::parameter_count, T(0));
+        if (backward) {  // only the prior's slice is ever written (FreeMo::loss), so only it is zeroed and summed
+          if (m.loss_grads.size() != Net::parameter_count) m.loss_grads.assign(Net::parameter_count, T(0));
+          std::fill_n(m.loss_grads.begin() + static_cast<std::ptrdiff_t>(Net::prior_offset),
+                      Net::prior_parameter_count, T(0));
           loss_grads = m.loss_grads.data();
         }
       }
@@ -525,10 +527,13 @@ class Trainer {
           const T* src = m->grads[s].data();
           for (std::size_t i = a; i < b; ++i) g[i] += src[i];
         }
-      if constexpr (Net::prior_has_parameters)
+      if constexpr (Net::prior_has_parameters) {
+        const std::size_t lo = std::max(a, Net::prior_offset),
+                          hi = std::min(b, Net::prior_offset + Net::prior_parameter_count);
         for (const ModeState* m : {&mode_[0], &mode_[1]})
           if (m->used && m->loss_grads.size() == n)
-            for (std::size_t i = a; i < b; ++i) g[i] += m->loss_grads[i];
+            for (std::size_t i = lo; i < hi; ++i) g[i] += m->loss_grads[i];
+      }
     });
   }
 

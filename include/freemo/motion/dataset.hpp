@@ -68,11 +68,13 @@
 
 #include "freemo/audio/align.hpp"
 #include "freemo/audio/audio_file.hpp"
+#include "freemo/audio/feature_extractor.hpp"
 #include "freemo/audio/mfcc.hpp"
 #include "freemo/audio/mfcc_options.hpp"
 #include "freemo/core/error.hpp"
 #include "freemo/core/random.hpp"
 #include "freemo/core/tensor.hpp"
+#include "freemo/core/traits.hpp"
 #include "freemo/io/atomic_file.hpp"
 #include "freemo/motion/auto_label.hpp"
 #include "freemo/motion/motion.hpp"
@@ -385,7 +387,9 @@ struct DatasetOptions {
   double fps = 25;                    ///< motion frame rate; clips at another rate are resampled (resample.hpp)
   bool localize = true;               ///< localise each clip with its own neck-nose scale; false: already localised
   LoadOptions motion;                 ///< how motion files are read (layout of .npy/JSON, BVH options)
-  audio::MfccOptions features = audio::MfccOptions::psf_dev();  ///< the audio features (psf_dev: 1 row per frame)
+  /// The default extractor's MFCC preset (psf_dev: 1 row per frame); Dataset::load / from_clips given an extractor
+  /// of their own use its rate and coefficients instead.
+  audio::MfccOptions features = audio::MfccOptions::psf_dev();
   audio::ChunkPadding pad = audio::ChunkPadding::reflect;  ///< past the features' end (official training: reflect)
   SplitOptions split;                 ///< for clips without a split word
   NormMethod norm = NormMethod::global_xy;
@@ -417,6 +421,18 @@ concept TrainingLabeller = requires(const L& l, const Tensor<T>& window, const C
                                     const DatasetOptions& options) {
   { l.label(window, clip, options) } -> std::convertible_to<int>;
 };
+
+/// The labeller's missing member in one sentence (a static_assert; nothing else follows it).
+template <class L, class T>
+consteval bool check_training_labeller() {
+  if constexpr (!TrainingLabeller<L, T>) {
+    static_assert(always_false<L>, "freemo TrainingLabeller: missing `int label(const Tensor<T>& window, const "
+                                   "Clip<T>& clip, const DatasetOptions&) const`");
+    return false;
+  } else {
+    return true;
+  }
+}
 
 /// The official labels (auto_label with options.labels, else the clip's speaker's thresholds).
 struct AutoLabeller {
@@ -474,41 +490,46 @@ auto with_place(const std::string& where, F&& f) -> decltype(f()) {
 }  // namespace dataset_detail
 
 /// Loads one clip: the motion (one motion per file, converted to freemo54, resampled to options.fps, localised unless
-/// options.localize is false) and the audio features (read at the features' sample rate). Errors name `where`.
-template <class T = float>
+/// options.localize is false) and the audio features from `features` (an audio::FeatureExtractor, audio::Mfcc by
+/// default; the audio is read at its sample rate). Errors name `where`.
+template <class T = float, class Extractor>
 Clip<T> load_clip(const std::filesystem::path& audio_path, const std::filesystem::path& motion_path,
-                  const DatasetOptions& options, const audio::Mfcc<T>& mfcc, const std::string& where) {
-  return dataset_detail::with_place(where, [&] {
-    Clip<T> c;
-    c.name = where;
-    MotionSet<T> set = load_motions<T>(motion_path, options.motion);
-    if (set.size() != 1)
-      throw format_error("motion file '" + motion_path.string() + "' holds " + std::to_string(set.size()) +
-                         " motions; a clip needs exactly one");
-    Motion<T> m = dataset_detail::to_freemo54(std::move(set[0]), "motion file '" + motion_path.string() + "'");
-    if (std::abs(m.fps - options.fps) > 1e-9) m = resample(m, options.fps);
-    const std::size_t n = m.frames(), p = m.points();
-    if (options.localize) {
-      Localized<T> l = localize(m, "motion file '" + motion_path.string() + "'");
-      c.frames = std::move(l.frames);
-      c.scale = static_cast<double>(l.scale);
-    } else {
-      Tensor<T> raw = pose_frames(m);
-      for (std::size_t t = 0; t < n; ++t)  // a missing point at (0, 0), as localize places it
-        for (std::size_t j = 0; j < p; ++j)
-          if (!(m.conf(t, j) > T(0))) raw(t, 2 * j) = raw(t, 2 * j + 1) = T(0);
-      norm_detail::require_finite("motion file '" + motion_path.string() + "'", raw);
-      c.frames = std::move(raw);
-    }
-    c.confidence = Tensor<T>::from_shape({n, 2 * p});
-    for (std::size_t t = 0; t < n; ++t)
-      for (std::size_t j = 0; j < p; ++j) c.confidence(t, 2 * j) = c.confidence(t, 2 * j + 1) = m.conf(t, j);
-    audio::ReadOptions ro;
-    ro.sample_rate = options.features.sample_rate;
-    const audio::Audio a = audio::read_audio(audio_path, ro);
-    c.features = mfcc.compute(a.samples);
-    return c;
-  });
+                  const DatasetOptions& options, const Extractor& features, const std::string& where) {
+  if constexpr (!audio::check_feature_extractor<Extractor, T>()) {
+    return Clip<T>{};  // not reached: the check stops the build with its message
+  } else {
+    return dataset_detail::with_place(where, [&] {
+      Clip<T> c;
+      c.name = where;
+      MotionSet<T> set = load_motions<T>(motion_path, options.motion);
+      if (set.size() != 1)
+        throw format_error("motion file '" + motion_path.string() + "' holds " + std::to_string(set.size()) +
+                           " motions; a clip needs exactly one");
+      Motion<T> m = dataset_detail::to_freemo54(std::move(set[0]), "motion file '" + motion_path.string() + "'");
+      if (std::abs(m.fps - options.fps) > 1e-9) m = resample(m, options.fps);
+      const std::size_t n = m.frames(), p = m.points();
+      if (options.localize) {
+        Localized<T> l = localize(m, "motion file '" + motion_path.string() + "'");
+        c.frames = std::move(l.frames);
+        c.scale = static_cast<double>(l.scale);
+      } else {
+        Tensor<T> raw = pose_frames(m);
+        for (std::size_t t = 0; t < n; ++t)  // a missing point at (0, 0), as localize places it
+          for (std::size_t j = 0; j < p; ++j)
+            if (!(m.conf(t, j) > T(0))) raw(t, 2 * j) = raw(t, 2 * j + 1) = T(0);
+        norm_detail::require_finite("motion file '" + motion_path.string() + "'", raw);
+        c.frames = std::move(raw);
+      }
+      c.confidence = Tensor<T>::from_shape({n, 2 * p});
+      for (std::size_t t = 0; t < n; ++t)
+        for (std::size_t j = 0; j < p; ++j) c.confidence(t, 2 * j) = c.confidence(t, 2 * j + 1) = m.conf(t, j);
+      audio::ReadOptions ro;
+      ro.sample_rate = features.sample_rate();
+      const audio::Audio a = audio::read_audio(audio_path, ro);
+      c.features = features.compute(std::span<const float>(a.samples));
+      return c;
+    });
+  }
 }
 
 /// The clips of a manifest, their windows and labels, and the normalisation statistics (see the top of this header).
@@ -516,110 +537,73 @@ template <class T = float>
 class Dataset {
  public:
   /// Loads every clip of the manifest (splits as written or drawn), fits or takes the statistics, labels the windows
-  /// with `labeller` (a TrainingLabeller; the official auto_label by default).
+  /// with `labeller` (a TrainingLabeller; the official auto_label by default). The features are MFCCs of
+  /// options.features.
   template <class Labeller = AutoLabeller>
   static Dataset load(const Manifest& manifest, const DatasetOptions& options = {}, const Labeller& labeller = {}) {
     options.validate();
-    const audio::Mfcc<T> mfcc(options.features, audio::FftRigor::estimate);
-    const std::vector<Split> splits = assign_splits(manifest, options.split);
-    std::vector<Clip<T>> clips;
-    clips.reserve(manifest.clips.size());
-    for (std::size_t i = 0; i < manifest.clips.size(); ++i) {
-      const ManifestEntry& e = manifest.clips[i];
-      Clip<T> c = load_clip<T>(e.audio, e.motion, options, mfcc, manifest.where(e));
-      c.split = splits[i];
-      c.speaker = e.speaker;
-      clips.push_back(std::move(c));
+    return load(manifest, options, labeller, audio::Mfcc<T>(options.features, audio::FftRigor::estimate));
+  }
+
+  /// The same with the features of `features`, an audio::FeatureExtractor of one's own (its rows per second a whole
+  /// multiple of options.fps; options.features is not used).
+  template <class Labeller, class Extractor>
+  static Dataset load(const Manifest& manifest, const DatasetOptions& options, const Labeller& labeller,
+                      const Extractor& features) {
+    if constexpr (!audio::check_feature_extractor<Extractor, T>() || !check_training_labeller<Labeller, T>()) {
+      return Dataset{};  // not reached: the check stops the build with its message
+    } else {
+      options.validate();
+      const std::vector<Split> splits = assign_splits(manifest, options.split);
+      std::vector<Clip<T>> clips;
+      clips.reserve(manifest.clips.size());
+      for (std::size_t i = 0; i < manifest.clips.size(); ++i) {
+        const ManifestEntry& e = manifest.clips[i];
+        Clip<T> c = load_clip<T>(e.audio, e.motion, options, features, manifest.where(e));
+        c.split = splits[i];
+        c.speaker = e.speaker;
+        clips.push_back(std::move(c));
+      }
+      return from_clips(std::move(clips), options, labeller, features);
     }
-    return from_clips(std::move(clips), options, labeller);
   }
 
   /// A dataset of clips already in memory (frames localised unless you localise them here: options.localize is not
   /// applied to them).
+  /// Their features are options.features' MFCCs (that many rows per frame).
   template <class Labeller = AutoLabeller>
   static Dataset from_clips(std::vector<Clip<T>> clips, const DatasetOptions& options = {},
                             const Labeller& labeller = {}) {
-    static_assert(TrainingLabeller<Labeller, T>,
-                  "freemo TrainingLabeller: missing `int label(const Tensor<T>& window, const Clip<T>& clip, const "
-                  "DatasetOptions&) const`");
-    options.validate();
-    Dataset d;
-    d.opt_ = options;
-    d.rows_per_frame_ = options.feature_rows_per_frame();
-    d.clips_ = std::move(clips);
-    if (d.clips_.empty()) throw value_error("Dataset: no clips");
-    const std::size_t dims = d.clips_[0].frames.dimension() == 2 ? d.clips_[0].frames.shape()[1] : 0;
-    std::size_t coeffs = 0;
-    for (std::size_t i = 0; i < d.clips_.size(); ++i) {
-      const Clip<T>& c = d.clips_[i];
-      const std::string who = "Dataset: clip '" + c.name + "'";
-      norm_detail::require_frames(who, c.frames);
-      if (c.frames.shape()[1] != dims)
-        throw shape_error(who + " has " + std::to_string(c.frames.shape()[1]) + " dimensions, the first clip " +
-                          std::to_string(dims));
-      require_shape(who, "confidence", c.confidence, {c.frames.shape()[0], dims});
-      if (c.features.dimension() != 2 || c.features.shape()[1] == 0)
-        throw shape_error(who + ": features have shape " + shape_string(c.features.shape()) + ", expected (F, C)");
-      if (i == 0) coeffs = c.features.shape()[1];
-      if (c.features.shape()[1] != coeffs)
-        throw shape_error(who + " has " + std::to_string(c.features.shape()[1]) + " feature coefficients, the first "
-                          "clip " + std::to_string(coeffs));
-      if (d.clips_.size() > std::numeric_limits<std::uint32_t>::max() ||
-          c.frames.shape()[0] > std::numeric_limits<std::uint32_t>::max())
-        throw value_error(who + " is too long");
-    }
-    d.dims_ = dims;
-    d.coeffs_ = coeffs;
-    // Statistics: given, or fitted on every frame of the training clips.
-    if (options.stats) {
-      if (options.stats->dims() != dims)
-        throw shape_error("Dataset: the given statistics have " + std::to_string(options.stats->dims()) +
-                          " dimensions, the clips " + std::to_string(dims));
-      d.stats_.method = options.stats->method;
-      d.stats_.mean = xt::cast<T>(options.stats->mean);
-      d.stats_.stddev = xt::cast<T>(options.stats->stddev);
+    if constexpr (!check_training_labeller<Labeller, T>()) {
+      return Dataset{};  // not reached: the check stops the build with its message
     } else {
-      std::vector<Tensor<T>> train, train_conf;
-      for (const auto& c : d.clips_)
-        if (c.split == Split::train) {
-          train.push_back(c.frames);
-          train_conf.push_back(c.confidence);
-        }
-      if (train.empty())
-        throw value_error("Dataset: no training clip to fit the normalisation statistics on (give options.stats)");
-      d.stats_ = fit_norm_stats(std::span<const Tensor<T>>(train), options.norm,
-                                std::span<const Tensor<T>>(train_conf));
+      options.validate();
+      return build(std::move(clips), options, labeller, options.feature_rows_per_frame(), 0);
     }
-    // Windows and labels.
-    const std::size_t half = options.window;
-    for (std::size_t i = 0; i < d.clips_.size(); ++i) {
-      const Clip<T>& c = d.clips_[i];
-      Tensor<T> w = Tensor<T>::from_shape({2 * half, dims});
-      for (std::size_t s : window_starts(c.frames.shape()[0], half, options.stride, options.official_range)) {
-        if ((s + half) * d.rows_per_frame_ >= c.features.shape()[0]) {  // no feature row for M_i at all
-          ++d.dropped_;
-          continue;
-        }
-        std::copy(c.frames.data() + s * dims, c.frames.data() + (s + 2 * half) * dims, w.data());
-        const int label = labeller.label(w, c, options);
-        if (label < -1 || label > 1)
-          throw value_error("Dataset: the labeller gave " + std::to_string(label) + " for a window of clip '" +
-                            c.name + "' (labels are 1, 0 or -1)");
-        const WindowRef r{static_cast<std::uint32_t>(i), static_cast<std::uint32_t>(s),
-                          static_cast<std::int8_t>(label)};
-        d.windows_[static_cast<std::size_t>(c.split)].push_back(r);
-        if (label >= 0) d.by_label_[static_cast<std::size_t>(c.split)][static_cast<std::size_t>(label)].push_back(r);
-      }
+  }
+  /// The same for clips whose features come from `features` (an audio::FeatureExtractor): its rows per second and
+  /// coefficients.
+  template <class Labeller, class Extractor>
+  static Dataset from_clips(std::vector<Clip<T>> clips, const DatasetOptions& options, const Labeller& labeller,
+                            const Extractor& features) {
+    if constexpr (!audio::check_feature_extractor<Extractor, T>() || !check_training_labeller<Labeller, T>()) {
+      return Dataset{};  // not reached: the check stops the build with its message
+    } else {
+      options.validate();
+      return build(std::move(clips), options, labeller,
+                   audio::feature_rows_per_motion_frame(features.rows_per_second(), options.fps),
+                   static_cast<std::size_t>(features.coefficients()));
     }
-    return d;
   }
 
   [[nodiscard]] const DatasetOptions& options() const { return opt_; }
+
   [[nodiscard]] const std::vector<Clip<T>>& clips() const { return clips_; }
   [[nodiscard]] const NormStats<T>& stats() const { return stats_; }
   [[nodiscard]] std::size_t dims() const { return dims_; }                  ///< D (108)
   [[nodiscard]] std::size_t feature_coefficients() const { return coeffs_; }  ///< C
   [[nodiscard]] std::size_t audio_rows() const { return opt_.window * rows_per_frame_; }  ///< A
+  [[nodiscard]] std::size_t feature_rows_per_frame() const { return rows_per_frame_; }   ///< A / T
   [[nodiscard]] std::size_t dropped_windows() const { return dropped_; }   ///< windows without audio
 
   /// Every window of a split (labels 1, 0 and -1).
@@ -680,6 +664,82 @@ class Dataset {
   }
 
  private:
+  /// The dataset of `clips` at `rows_per_frame` feature rows per motion frame; `coefficients` per row (0: any, the
+  /// same in every clip).
+  template <class Labeller>
+  static Dataset build(std::vector<Clip<T>> clips, const DatasetOptions& options, const Labeller& labeller,
+                       std::size_t rows_per_frame, std::size_t coefficients) {
+    Dataset d;
+    d.opt_ = options;
+    d.rows_per_frame_ = rows_per_frame;
+    d.clips_ = std::move(clips);
+    if (d.clips_.empty()) throw value_error("Dataset: no clips");
+    const std::size_t dims = d.clips_[0].frames.dimension() == 2 ? d.clips_[0].frames.shape()[1] : 0;
+    std::size_t coeffs = 0;
+    for (std::size_t i = 0; i < d.clips_.size(); ++i) {
+      const Clip<T>& c = d.clips_[i];
+      const std::string who = "Dataset: clip '" + c.name + "'";
+      norm_detail::require_frames(who, c.frames);
+      if (c.frames.shape()[1] != dims)
+        throw shape_error(who + " has " + std::to_string(c.frames.shape()[1]) + " dimensions, the first clip " +
+                          std::to_string(dims));
+      require_shape(who, "confidence", c.confidence, {c.frames.shape()[0], dims});
+      if (c.features.dimension() != 2 || c.features.shape()[1] == 0)
+        throw shape_error(who + ": features have shape " + shape_string(c.features.shape()) + ", expected (F, C)");
+      if (i == 0) coeffs = coefficients ? coefficients : c.features.shape()[1];
+      if (c.features.shape()[1] != coeffs)
+        throw shape_error(who + " has " + std::to_string(c.features.shape()[1]) + " feature coefficients, " +
+                          (coefficients ? "the feature extractor gives " : "the first clip ") + std::to_string(coeffs));
+      if (d.clips_.size() > std::numeric_limits<std::uint32_t>::max() ||
+          c.frames.shape()[0] > std::numeric_limits<std::uint32_t>::max())
+        throw value_error(who + " is too long");
+    }
+    d.dims_ = dims;
+    d.coeffs_ = coeffs;
+    // Statistics: given, or fitted on every frame of the training clips.
+    if (options.stats) {
+      if (options.stats->dims() != dims)
+        throw shape_error("Dataset: the given statistics have " + std::to_string(options.stats->dims()) +
+                          " dimensions, the clips " + std::to_string(dims));
+      d.stats_.method = options.stats->method;
+      d.stats_.mean = xt::cast<T>(options.stats->mean);
+      d.stats_.stddev = xt::cast<T>(options.stats->stddev);
+    } else {
+      std::vector<Tensor<T>> train, train_conf;
+      for (const auto& c : d.clips_)
+        if (c.split == Split::train) {
+          train.push_back(c.frames);
+          train_conf.push_back(c.confidence);
+        }
+      if (train.empty())
+        throw value_error("Dataset: no training clip to fit the normalisation statistics on (give options.stats)");
+      d.stats_ = fit_norm_stats(std::span<const Tensor<T>>(train), options.norm,
+                                std::span<const Tensor<T>>(train_conf));
+    }
+    // Windows and labels.
+    const std::size_t half = options.window;
+    for (std::size_t i = 0; i < d.clips_.size(); ++i) {
+      const Clip<T>& c = d.clips_[i];
+      Tensor<T> w = Tensor<T>::from_shape({2 * half, dims});
+      for (std::size_t s : window_starts(c.frames.shape()[0], half, options.stride, options.official_range)) {
+        if ((s + half) * d.rows_per_frame_ >= c.features.shape()[0]) {  // no feature row for M_i at all
+          ++d.dropped_;
+          continue;
+        }
+        std::copy(c.frames.data() + s * dims, c.frames.data() + (s + 2 * half) * dims, w.data());
+        const int label = labeller.label(w, c, options);
+        if (label < -1 || label > 1)
+          throw value_error("Dataset: the labeller gave " + std::to_string(label) + " for a window of clip '" +
+                            c.name + "' (labels are 1, 0 or -1)");
+        const WindowRef r{static_cast<std::uint32_t>(i), static_cast<std::uint32_t>(s),
+                          static_cast<std::int8_t>(label)};
+        d.windows_[static_cast<std::size_t>(c.split)].push_back(r);
+        if (label >= 0) d.by_label_[static_cast<std::size_t>(c.split)][static_cast<std::size_t>(label)].push_back(r);
+      }
+    }
+    return d;
+  }
+
   DatasetOptions opt_;
   std::vector<Clip<T>> clips_;
   NormStats<T> stats_;

@@ -8,22 +8,10 @@
 #include <tuple>
 #include <utility>
 
+#include "freemo/core/traits.hpp"
 #include "freemo/nn/layer.hpp"
 
 namespace freemo::nn {
-
-namespace detail {
-template <std::size_t N>
-constexpr std::array<std::size_t, N> exclusive_scan(const std::array<std::size_t, N>& sizes) {
-  std::array<std::size_t, N> out{};
-  std::size_t acc = 0;
-  for (std::size_t i = 0; i < N; ++i) {
-    out[i] = acc;
-    acc += sizes[i];
-  }
-  return out;
-}
-}  // namespace detail
 
 template <class... Ls>
 struct Sequential {
@@ -37,9 +25,9 @@ struct Sequential {
 
   static constexpr std::size_t size = sizeof...(Ls);
   static constexpr std::array<std::size_t, size> param_offsets =
-      detail::exclusive_scan<size>({parameter_count_v<Ls>...});
+      exclusive_prefix_sums<size>({parameter_count_v<Ls>...});
   static constexpr std::array<std::size_t, size> buffer_offsets =
-      detail::exclusive_scan<size>({buffer_count_v<Ls>...});
+      exclusive_prefix_sums<size>({buffer_count_v<Ls>...});
   static constexpr std::size_t parameter_count = (parameter_count_v<Ls> + ...);
   static constexpr std::size_t buffer_count = (buffer_count_v<Ls> + ...);
 

@@ -21,17 +21,13 @@
 #include <string>
 #include <vector>
 
+#include "freemo/core/traits.hpp"
 #include "freemo/io/checkpoint.hpp"
 #include "freemo/optim/adam.hpp"
 #include "freemo/optim/schedule.hpp"
 #include "freemo/optim/sgd.hpp"
 
 namespace freemo::optim {
-
-namespace policy_detail {
-template <class>
-inline constexpr bool always_false = false;
-}  // namespace policy_detail
 
 /// The trainer's optimiser role over scalar type T.
 template <class O, class T>
@@ -47,23 +43,23 @@ concept Optimizer = requires(O& o, const O& c, std::span<T> p, std::span<const T
 template <class O, class T>
 consteval bool check_optimizer() {
   if constexpr (!requires(O& o, std::span<T> p, std::span<const T> g) { o.step(p, g); }) {
-    static_assert(policy_detail::always_false<O>,
+    static_assert(freemo::always_false<O>,
                   "freemo Optimizer: missing `void step(std::span<T> params, std::span<const T> grads)`");
     return false;
   } else if constexpr (!requires(const O& c) { { c.lr() } -> std::convertible_to<double>; }) {
-    static_assert(policy_detail::always_false<O>, "freemo Optimizer: missing `double lr() const`");
+    static_assert(freemo::always_false<O>, "freemo Optimizer: missing `double lr() const`");
     return false;
   } else if constexpr (!requires(const O& c) { { c.step_count() } -> std::convertible_to<std::uint64_t>; }) {
-    static_assert(policy_detail::always_false<O>, "freemo Optimizer: missing `std::uint64_t step_count() const`");
+    static_assert(freemo::always_false<O>, "freemo Optimizer: missing `std::uint64_t step_count() const`");
     return false;
   } else if constexpr (!requires(const O& c) {
                          { c.state_tensors() } -> std::convertible_to<std::vector<io::StoredTensor>>;
                        }) {
-    static_assert(policy_detail::always_false<O>,
+    static_assert(freemo::always_false<O>,
                   "freemo Optimizer: missing `std::vector<io::StoredTensor> state_tensors() const`");
     return false;
   } else if constexpr (!requires(O& o, const io::Checkpoint& ckpt) { o.restore(ckpt); }) {
-    static_assert(policy_detail::always_false<O>, "freemo Optimizer: missing `void restore(const io::Checkpoint&)`");
+    static_assert(freemo::always_false<O>, "freemo Optimizer: missing `void restore(const io::Checkpoint&)`");
     return false;
   } else {
     return true;
