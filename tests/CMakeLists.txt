@@ -126,6 +126,8 @@ freemo_compile_fail(streaming_detector_without_decide "freemo StreamingSwitchDet
 freemo_compile_fail(labeller_without_label "freemo TrainingLabeller: missing `int label(const Tensor<T>& window")
 freemo_compile_fail(distribution_without_backward "freemo PosteriorDistribution: missing `void sample(")
 freemo_compile_fail(feature_extractor_without_rate "freemo FeatureExtractor: missing `double rows_per_second() const`")
+freemo_compile_fail(fusion_without_backward "freemo BranchFusion: missing `void backward(const Tensor<T>& pose")
+freemo_compile_fail(switch_detector_without_codes "freemo SwitchDetector: missing `codes(std::size_t n_chunks) const`")
 
 # The positive control must build and run: proves the cases above fail for their own reason.
 add_executable(compile_ok_layer EXCLUDE_FROM_ALL compile_fail/layer_ok.cpp)

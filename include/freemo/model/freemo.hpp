@@ -132,6 +132,23 @@ concept BranchFusion = requires(const F& f, const Tensor<T>& x, Tensor<T>& y, Te
   f.backward(x, x, x, gx, gx);
 };
 
+/// The fusion's first missing member, in one sentence (a static_assert; nothing else follows it).
+template <class F, class T>
+consteval bool check_branch_fusion() {
+  if constexpr (!requires(const F& f, const Tensor<T>& x, Tensor<T>& y) { f.forward(x, x, y); }) {
+    static_assert(freemo::always_false<F>, "freemo BranchFusion: missing `void forward(const Tensor<T>& pose, const "
+                                           "Tensor<T>& rhythm, Tensor<T>& prediction) const`");
+    return false;
+  } else if constexpr (!requires(const F& f, const Tensor<T>& x, Tensor<T>* gx) { f.backward(x, x, x, gx, gx); }) {
+    static_assert(freemo::always_false<F>,
+                  "freemo BranchFusion: missing `void backward(const Tensor<T>& pose, const Tensor<T>& rhythm, const "
+                  "Tensor<T>& grad_prediction, Tensor<T>* grad_pose, Tensor<T>* grad_rhythm) const`");
+    return false;
+  } else {
+    return true;
+  }
+}
+
 /// prediction = pose + rhythm: the paper model's sum of the two branches.
 struct AdditiveFusion {
   static std::string type_name() { return "add"; }
@@ -238,10 +255,7 @@ struct FreeMo {
   RhythmBranch rhythm{};
   Fusion fusion{};  ///< prediction of a c = 0 chunk from the two branches
   Objective terms{};  ///< the objective's terms beyond the paper's (PaperObjective<Extra...>)
-  static_assert(BranchFusion<Fusion, T>,
-                "freemo BranchFusion: missing `void forward(const Tensor<T>& pose, const Tensor<T>& rhythm, Tensor<T>& "
-                "prediction) const` or `void backward(pose, rhythm, const Tensor<T>& grad_prediction, Tensor<T>* "
-                "grad_pose, Tensor<T>* grad_rhythm) const`");
+  static_assert(check_branch_fusion<Fusion, T>(), "FreeMo<Pose, Rhythm, Objective, Fusion>: see the message above");
   static_assert([]<class... E>(const PaperObjective<E...>*) { return (check_loss_term<E, T>() && ...); }(
                     static_cast<const Objective*>(nullptr)),
                 "FreeMo: every extra term of the objective must model LossTerm (see the message above)");
