@@ -1,14 +1,16 @@
 // Model benchmarks of the `paper` preset (freemo::model::PaperFreeMo<float>, 21,790,424 parameters) on one thread:
 //
-//   Generate/<trans|zero>/B<1|64>   one generation step, FreeMo::predict: the encoder on the previous 25-frame
-//                                   chunk, z from the prior (trans) or zero + G_r(audio) (zero), the decoder's 25
-//                                   frames (1 s of motion at 25 fps). Dropout off (inference).
-//   Objective/<trans|zero>/B64      one training objective of 64 windows with its backward (parameter gradients).
-//   TrainStep/B64+64                one training step: zero the gradients, objective(trans, 64 windows) +
-//                                   objective(zero, 64 windows), both accumulating, clip_grad_norm(5), one Adam step
-//                                   (lr 1e-4, the official trainer's optimiser), training mode (Dropout on in G_r).
-//   TrainerStep/B64+64/threads:N    the same step through freemo::model::Trainer (model/train.hpp) with N threads
-//                                   (one shard per mode: the c = 1 and c = 0 batches in parallel at N = 2); wall time.
+//   Generate/<trans|zero>/B<1|64>/fp32  one generation step, FreeMo::predict: the encoder on the previous
+//                                       25-frame chunk, z from the prior (trans) or zero + G_r(audio) (zero), the
+//                                       decoder's 25 frames (1 s of motion at 25 fps). Dropout off (inference).
+//   Objective/<trans|zero>/B64/fp32     one training objective of 64 windows with its backward (parameter gradients).
+//   TrainStep/B64+64/fp32               one training step: zero the gradients, objective(trans, 64 windows) +
+//                                       objective(zero, 64 windows), both accumulating, clip_grad_norm(5), one Adam
+//                                       step (lr 1e-4, the official trainer's optimiser), training mode (Dropout on
+//                                       in G_r).
+//   TrainerStep/B64+64/fp32/threads:N   the same step through freemo::model::Trainer (model/train.hpp) with N threads
+//                                       (one shard per mode: the c = 1 and c = 0 batches in parallel at N = 2); wall
+//                                       time.
 //
 // bench/run_model_benchmarks.py runs this program with the PyTorch peer bench/peer_pytorch_model.py (the same model
 // in PyTorch, tests/reference/freemo_reference.py) in the same run and prints the comparison (docs/performance.md).
@@ -240,24 +242,24 @@ void BM_Objective(benchmark::State& state, Mode mode, std::size_t batch) {
   set_counters(state, 3.0 * b * objective_forward_flops(mode == Mode::zero), 0.0);
 }
 
-// Case names are the ones bench/peer_pytorch_model.py uses.
+// Case names are the ones bench/peer_pytorch_model.py uses; the last part is the precision (this program: fp32).
 void register_all() {
   for (std::size_t b : {std::size_t{1}, std::size_t{64}})
     for (Mode m : {Mode::trans, Mode::zero}) {
       const std::string name = std::string("Generate/") + (m == Mode::trans ? "trans" : "zero") + "/B" +
-                               std::to_string(b);
+                               std::to_string(b) + "/fp32";
       benchmark::RegisterBenchmark(name.c_str(), [=](benchmark::State& s) { BM_Generate(s, m, b); })
           ->Unit(benchmark::kMillisecond);
     }
   for (Mode m : {Mode::trans, Mode::zero}) {
-    const std::string name = std::string("Objective/") + (m == Mode::trans ? "trans" : "zero") + "/B64";
+    const std::string name = std::string("Objective/") + (m == Mode::trans ? "trans" : "zero") + "/B64/fp32";
     benchmark::RegisterBenchmark(name.c_str(), [=](benchmark::State& s) { BM_Objective(s, m, 64); })
         ->Unit(benchmark::kMillisecond);
   }
-  benchmark::RegisterBenchmark("TrainStep/B64+64", [](benchmark::State& s) { BM_TrainStep(s, 64); })
+  benchmark::RegisterBenchmark("TrainStep/B64+64/fp32", [](benchmark::State& s) { BM_TrainStep(s, 64); })
       ->Unit(benchmark::kMillisecond);
   for (std::size_t t : {std::size_t{1}, std::size_t{2}}) {
-    const std::string name = "TrainerStep/B64+64/threads:" + std::to_string(t);
+    const std::string name = "TrainerStep/B64+64/fp32/threads:" + std::to_string(t);
     benchmark::RegisterBenchmark(name.c_str(), [=](benchmark::State& s) { BM_TrainerStep(s, t); })
         ->Unit(benchmark::kMillisecond)
         ->UseRealTime();

@@ -19,16 +19,23 @@ Prints one JSON object: {"torch": ..., "blas_info": ..., "threads": 1, "cases": 
 time (time.perf_counter); all after warm-up. With Debian's reference BLAS the batch-64 LSTM calls take seconds each,
 so the defaults (1 warm-up call, then calls for `--budget` seconds but at least 3, or at least 2 when the warm-up
 call took over 2 s) keep the whole run under about 3 minutes.
+
+Run it in the environment bench/peer_blas.py chooses (the runners do): OpenBLAS with its fastest correct kernels,
+OPENBLAS_NUM_THREADS=1; the JSON names the BLAS library the process mapped and the kernel set it was given.
 """
 
 import argparse
 import json
+import os
 import re
 import statistics
 import sys
 import time
 
 import torch
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from peer_blas import loaded_blas  # noqa: E402
 
 T_STEPS = 25
 
@@ -98,6 +105,8 @@ def main():
     result = {
         "torch": torch.__version__,
         "blas_info": blas.group(1) if blas else "unknown",
+        "blas_libraries": loaded_blas(),
+        "openblas_coretype": os.environ.get("OPENBLAS_CORETYPE", ""),
         "mkldnn_enabled": bool(torch.backends.mkldnn.is_available() and torch.backends.mkldnn.enabled),
         "threads": torch.get_num_threads(),
         "budget_s": args.budget,

@@ -11,6 +11,9 @@ builds that one target there. Raw results (Google Benchmark JSON, peer JSON) and
 
 Targets: batch 1 at least 5x faster than PyTorch (same machine, one thread); batch 64 at least 50% of this machine's
 GEMM peak (Eigen, square float GEMM, best of the measured sizes, measured in the same program).
+
+The peer runs as a user would run it (bench/peer_blas.py): on OpenBLAS with its fastest kernel set whose float32
+product agrees with a float64 one, one thread; the table's header names them and warns on the reference BLAS.
 """
 
 import argparse
@@ -23,6 +26,7 @@ import sys
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from bench_common import PEER_PYTHON, REPO, cpu_model, ensure_benchmark, load_average, log, run_cpp  # noqa: E402
+from peer_blas import choose_environment, describe  # noqa: E402
 
 PEER = os.path.join(REPO, "bench", "peer_pytorch_layers.py")
 
@@ -36,35 +40,28 @@ BATCH64_PEAK_TARGET = 0.5
 
 
 
-def blas_library():
-    """The file Debian's libblas.so.3 alternative resolves to (what torch's BLAS_INFO=generic calls)."""
-    for path in ("/usr/lib/x86_64-linux-gnu/libblas.so.3", "/usr/lib/aarch64-linux-gnu/libblas.so.3"):
-        if os.path.exists(path):
-            return os.path.realpath(path)
-    return "unknown"
-
-
-
-
-
-
 def run_peer(out_json, quick, peer_filter):
     if not os.path.exists(PEER_PYTHON):
         log(f"{PEER_PYTHON} not found: skipping the PyTorch peer")
         return None
+    env, blas = choose_environment(log)
     cmd = [PEER_PYTHON, PEER, "--out", out_json]
     if quick:
-        # The batch-64 LSTM cases take seconds per call with reference BLAS: leave them to the full run.
+        # The batch-64 LSTM cases take the longest: leave them to the full run.
         cmd += ["--budget", "0.2", "--min-reps", "2", "--filter", peer_filter or r"^(?!LSTM.*/B64$)"]
     elif peer_filter:
         cmd += ["--filter", peer_filter]
     log("$ " + " ".join(cmd))
-    proc = subprocess.run(cmd, stdout=subprocess.DEVNULL)
+    proc = subprocess.run(cmd, stdout=subprocess.DEVNULL, env=env)
     if proc.returncode != 0:
         log("the PyTorch peer failed (is torch installed for /usr/bin/python3?): continuing without it")
         return None
     with open(out_json, encoding="utf-8") as f:
-        return json.load(f)
+        peer = json.load(f)
+    peer["blas_report"] = blas
+    with open(out_json, "w", encoding="utf-8") as f:
+        json.dump(peer, f, indent=2)
+    return peer
 
 
 UNIT_SECONDS = {"ns": 1e-9, "us": 1e-6, "ms": 1e-3, "s": 1.0}
@@ -114,9 +111,9 @@ def table(cpp, peer, quick):
         lines.append(f"- GEMM peak (Eigen, square row-major float, median GFLOP/s): {sizes}; "
                      f"**peak = {peak:.1f} GFLOP/s** ({peak_size}³)")
     if peer:
-        lines.append(f"- PyTorch peer: torch {peer.get('torch')} (BLAS_INFO={peer.get('blas_info')}, "
-                     f"libblas.so.3 -> {blas_library()}; oneDNN enabled: {peer.get('mkldnn_enabled')}), "
-                     f"torch.set_num_threads({peer.get('threads')})")
+        lines.append(f"- PyTorch peer: torch {peer.get('torch')}, {describe(peer.get('blas_report'))}; mapped "
+                     f"{', '.join(peer.get('blas_libraries', [])) or 'no BLAS library'}; oneDNN enabled: "
+                     f"{peer.get('mkldnn_enabled')}; torch.set_num_threads({peer.get('threads')}); float32")
     else:
         lines.append("- PyTorch peer: not run")
     reps = {v["repetitions"] for v in med.values()}

@@ -8,7 +8,8 @@ as a markdown table (docs/performance.md, section "MFCC front end").
 bench_mfcc is taken from <build-dir>/bin (default <repo>/build); when it is missing, the script configures and builds
 that one target there. Raw results and the table go to <build-dir>/bench-results/mfcc-*. Only medians are quoted;
 times are CPU time of one thread on both sides (the peer runs with torch.set_num_threads(1) and
-OPENBLAS_NUM_THREADS=1; OPENBLAS_CORETYPE and OPENBLAS_L2_SIZE are passed through unchanged and recorded).
+OPENBLAS_NUM_THREADS=1, on the BLAS and kernel set bench/peer_blas.py chooses, as the PyTorch peers do; the table
+names them).
 
 Targets: psf_paper at least 5000x real time on one core; kaldi at least 4x faster than torchaudio's
 compliance.kaldi.mfcc. Both are judged on the exact (double-precision) variant, the one that reproduces the peers.
@@ -23,6 +24,7 @@ import sys
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from bench_common import PEER_PYTHON, REPO, cpu_model, ensure_benchmark, log, run_cpp  # noqa: E402
+from peer_blas import choose_environment  # noqa: E402
 
 PEER = os.path.join(REPO, "bench", "peer_mfcc.py")
 PSF_PAPER_RTF_TARGET = 5000.0
@@ -42,7 +44,8 @@ def run_peer(out_json, reps):
     if not os.path.exists(PEER_PYTHON):
         log(f"{PEER_PYTHON} not found: no peers")
         return None
-    env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
+    env, _ = choose_environment(log)
+    env = dict(env, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
     cmd = [PEER_PYTHON, PEER, "--out", out_json, "--reps", str(reps)]
     log("$ OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 " + " ".join(cmd))
     if subprocess.run(cmd, env=env).returncode != 0:
