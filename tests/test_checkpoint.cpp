@@ -7,6 +7,7 @@
 
 #include <csignal>
 #include <filesystem>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -368,6 +369,12 @@ TEST_CASE("loading refuses another model, a missing, renamed or reshaped tensor,
                       StoredTensor::from("3.weight", TensorKind::parameter, {1}, std::span<const float>(&v, 1)));
                 }),
                 {"unexpected parameter '3.weight'"});
+  // Valid checksums, a NaN inside: refused, naming the tensor and the index, the model unchanged.
+  check_refused(edited("nan", [](Checkpoint& c) {
+                  const float v[2] = {1.0f, std::numeric_limits<float>::quiet_NaN()};
+                  c.tensors.back() = StoredTensor::from("2.shift", TensorKind::buffer, {2}, std::span<const float>(v));
+                }),
+                {"buffer '2.shift' holds a non-finite value (nan) at index 1"});
   nn::Model<Net<double>> as_double(Net<double>{}, 9);
   save(as_double, dir.path / "double");
   check_refused(dir.path / "double", {"float64 in the file, float32 in the model"});

@@ -235,3 +235,20 @@ TEST_CASE("generate: bad input is refused with a reason") {
   o.samples = 0;
   CHECK_THROWS_AS(generate(net, w, f.stats, f.features, 4, {1}, f.initial, o), value_error);
 }
+
+TEST_CASE("generate: sample counts and output sizes are bounded before anything is allocated") {
+  auto& f = fx();
+  const auto& net = f.model.net();
+  const auto w = f.model.weights();
+  GenerateOptions o;
+  o.samples = max_generate_samples + 1;  // --samples 1000000 reached 10.5 GB before it failed
+  CHECK_THROWS_WITH_AS(generate(net, w, f.stats, f.features, 4, {1}, f.initial, o),
+                       doctest::Contains("samples must be 1 to 1024, not 1025"), value_error);
+  o.samples = max_generate_samples;
+  // 1024 samples of 100,000 chunks would be 2.8e11 values: refused by size, not by an allocation failure.
+  const std::vector<int> codes(100000, 0);
+  CHECK_THROWS_WITH_AS(generate(net, w, f.stats, f.features, 4, codes, f.initial, o),
+                       doctest::Contains("over the limit of 268435456"), value_error);
+  o.samples = 2;
+  CHECK(generate(net, w, f.stats, f.features, 4, {1, 0}, f.initial, o).shape() == Shape{2, 50, 108});
+}

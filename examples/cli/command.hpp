@@ -11,6 +11,8 @@
 #include <optional>
 #include <string>
 
+#include "freemo/motion/motion.hpp"
+
 namespace freemo::cli {
 
 struct Command {
@@ -31,7 +33,7 @@ inline std::optional<double> parse_number(const std::string& text) {
 
 /// The frame rates a motion may have: from one frame in 100 s to 1000 per second (a rate outside it is a typo, and
 /// resampling to one would ask for absurd amounts of memory).
-inline constexpr double min_frame_rate = 0.01, max_frame_rate = 1000;
+inline constexpr double min_frame_rate = motion::min_motion_fps, max_frame_rate = motion::max_motion_fps;
 
 /// CLI11 check of a frame-rate option: a number in [min_frame_rate, max_frame_rate].
 inline CLI::Validator frame_rate() {

@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "cli_commands.gen.hpp"
+#include "freemo/io/atomic_file.hpp"
 #include "freemo/version.hpp"
 
 namespace {
@@ -25,6 +26,7 @@ int fail(std::string message) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  freemo::io::remove_temporaries_on_signals();  // Ctrl-C during a write leaves no temporary file behind
   CLI::App app{"freemo: co-speech body motion generation from speech (FreeMo, CVPR 2022)", "freemo"};
   app.set_version_flag("-V,--version", std::string("freemo ") + freemo::version_string);
   app.require_subcommand(0, 1);

@@ -75,6 +75,14 @@ foreach(_case "convert_fps_huge;convert;a.bvh;-o;${_d}/x.npy;--fps;1e9"
   list(POP_FRONT _case _name)
   _freemo_program_case(refuses.${_name} 1 "the frame rate must be between 0.01 and 1000 fps, not " ${_case})
 endforeach()
+# Inputs that are not regular files, and sizes over the limits (docs/reliability.md).
+_freemo_program_case(refuses.inspect_device 1 "'/dev/zero': it is not a regular file" inspect /dev/zero)
+_freemo_program_case(refuses.generate_model_device 1 "'/dev/urandom': it is not a regular file"
+                     generate a.wav --model /dev/urandom -o ${_d}/x.npy)
+_freemo_program_case(refuses.generate_samples_huge 1 "--samples must be 1 to 1024, not 1000000"
+                     generate a.wav --samples 1000000 -o ${_d}/x.npy)
+_freemo_program_case(refuses.generate_audio_device 1 "'/dev/zero': it is not a regular file"
+                     generate /dev/zero -o ${_d}/x.npy)
 # freemo features: -o must be a .npy file other than the input.
 _freemo_program_case(refuses.features_own_input 1 "is the input file itself"
                      features ${FREEMO_SOURCE_DIR}/tests/fixtures/audio/speech_a.wav

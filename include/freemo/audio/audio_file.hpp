@@ -64,6 +64,9 @@ struct Audio {
 struct ReadOptions {
   double sample_rate = 16000;  ///< resample to this rate; 0 keeps the file's rate
   ResampleQuality quality = ResampleQuality::high;
+  /// The most frames a file may hold (2^28: 4.6 hours at 16 kHz, 1 GiB of float samples); a longer file is refused
+  /// before it is decoded past the limit.
+  std::size_t max_frames = std::size_t{1} << 28;
 };
 
 namespace detail {
@@ -125,10 +128,10 @@ inline SndfilePtr open_sound(const std::filesystem::path& path, SF_INFO& info) {
     throw io_error("cannot read audio file '" + name + "': " + why);
   }
   if (std::filesystem::is_directory(st)) throw io_error("cannot read audio file '" + name + "': it is a directory");
-  if (std::filesystem::is_regular_file(st)) {
-    const auto size = std::filesystem::file_size(path, ec);
-    if (!ec && size == 0) throw format_error("audio file '" + name + "' is empty (0 bytes)");
-  }
+  if (!std::filesystem::is_regular_file(st))
+    throw io_error("cannot read audio file '" + name + "': it is not a regular file (a device, pipe or socket)");
+  const auto size = std::filesystem::file_size(path, ec);
+  if (!ec && size == 0) throw format_error("audio file '" + name + "' is empty (0 bytes)");
   info = SF_INFO{};
   errno = 0;
   SNDFILE* f = sf_open(name.c_str(), SFM_READ, &info);
@@ -200,6 +203,12 @@ inline Audio read_audio(const std::filesystem::path& path, const ReadOptions& op
 
   const auto channels = static_cast<std::size_t>(sf.channels);
   const std::size_t declared = length_known ? static_cast<std::size_t>(sf.frames) : 0;
+  const auto too_long = [&](std::size_t frames) {
+    return format_error("audio file '" + name + "' holds " + (length_known ? "" : "over ") + std::to_string(frames) +
+                        " frames, over the limit of " + std::to_string(options.max_frames) +
+                        " (ReadOptions::max_frames)");
+  };
+  if (length_known && declared > options.max_frames) throw too_long(declared);
   std::vector<float> mono;
   if (length_known && declared <= (std::size_t{1} << 34)) mono.reserve(declared);
   constexpr std::size_t block = 8192;
@@ -220,6 +229,7 @@ inline Audio read_audio(const std::filesystem::path& path, const ReadOptions& op
     }
     total += g;
     if (length_known && total > declared) break;
+    if (total > options.max_frames) throw too_long(total);
   }
   const int err = sf_error(f.get());
   if (err != SF_ERR_NO_ERROR)
@@ -233,6 +243,12 @@ inline Audio read_audio(const std::filesystem::path& path, const ReadOptions& op
     throw format_error("audio file '" + name + "' is truncated: the header declares " + std::to_string(declared) +
                        " frames, " + std::to_string(total) + " could be decoded");
   if (total == 0) throw format_error("audio file '" + name + "' holds no audio frames");
+  for (std::size_t i = 0; i < mono.size(); ++i) {  // a float WAV may hold NaN or infinity: all features would be NaN
+    if (std::isfinite(mono[i])) continue;
+    const double at = static_cast<double>(i) / static_cast<double>(sf.samplerate);
+    throw format_error("audio file '" + name + "' holds a non-finite sample (" + std::to_string(mono[i]) +
+                       ") at frame " + std::to_string(i) + " (" + std::to_string(at) + " s)");
+  }
   out.source.frames = static_cast<std::int64_t>(total);
   out.source.duration = static_cast<double>(total) / static_cast<double>(sf.samplerate);
 

@@ -19,7 +19,9 @@
 // type, tensor names, kinds, shapes and scalar types, and validates everything before copying anything.
 #pragma once
 
+#include <algorithm>
 #include <bit>
+#include <cmath>
 #include <cstddef>
 #include <cstdint>
 #include <cstring>
@@ -461,7 +463,19 @@ void load_into(nn::ParameterStore<Net>& model, const Checkpoint& ckpt, std::stri
     for (std::size_t i = 0; i < problems.size(); ++i) msg += (i ? "; " : "") + problems[i];
     throw format_error(msg);
   }
-  for (const auto& [t, memory] : copies) t->copy_to(memory);
+  // The values, staged first: a NaN or an infinity (valid checksums do not exclude them) would make every output NaN.
+  std::vector<std::vector<T>> staged(copies.size());
+  for (std::size_t c = 0; c < copies.size(); ++c) {
+    staged[c].resize(copies[c].second.size());
+    copies[c].first->copy_to(std::span<T>(staged[c]));
+    for (std::size_t i = 0; i < staged[c].size(); ++i)
+      if (!std::isfinite(static_cast<double>(staged[c][i])))
+        throw format_error(where + ": " + kind_name(copies[c].first->kind) + " '" + copies[c].first->name +
+                           "' holds a non-finite value (" + std::to_string(static_cast<double>(staged[c][i])) +
+                           ") at index " + std::to_string(i));
+  }
+  for (std::size_t c = 0; c < copies.size(); ++c)
+    std::copy(staged[c].begin(), staged[c].end(), copies[c].second.begin());
 }
 
 /// Loads the model saved at `path` into `model` (see load_into) and returns the whole checkpoint, so its metadata

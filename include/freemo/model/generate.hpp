@@ -38,8 +38,12 @@
 
 namespace freemo::model {
 
+/// Bounds of generation: sequences at once (a batch of 1024 paper-model sequences needs about 1 GB of workspace), and
+/// values of one generated array (2^28: 1 GiB of float, e.g. 64 sequences of 1.5 hours).
+inline constexpr std::size_t max_generate_samples = 1024, max_generate_values = std::size_t{1} << 28;
+
 struct GenerateOptions {
-  std::size_t samples = 64;   ///< sequences generated at once (official batch 64)
+  std::size_t samples = 64;   ///< sequences generated at once (official batch 64; at most max_generate_samples)
   std::uint64_t seed = 0;     ///< seeds the prior's draws
   std::size_t frames_per_chunk = 25;  ///< T: frames of one chunk (1 s at 25 fps)
   double fps = 25;            ///< motion frame rate (the features must have a whole number of rows per frame)
@@ -125,8 +129,12 @@ class Generator {
   Generator(const Net& net, Weights<T> w, const motion::NormStats<T>& stats, const Tensor<T>& initial,
             const GenerateOptions& options = {})
       : net_(&net), w_(w), stats_(&stats), opt_(options), rng_(options.seed) {
-    if (opt_.samples == 0) throw value_error("generate: samples must be positive");
-    if (opt_.frames_per_chunk == 0) throw value_error("generate: frames_per_chunk must be positive");
+    if (opt_.samples == 0 || opt_.samples > max_generate_samples)
+      throw value_error("generate: samples must be 1 to " + std::to_string(max_generate_samples) + ", not " +
+                        std::to_string(opt_.samples));
+    if (opt_.frames_per_chunk == 0 || opt_.frames_per_chunk > 100000)
+      throw value_error("generate: frames_per_chunk must be 1 to 100000, not " +
+                        std::to_string(opt_.frames_per_chunk));
     if (stats.dims() != D)
       throw shape_error("generate: the normalisation statistics have " + std::to_string(stats.dims()) +
                         " dimensions, the model " + std::to_string(D));
@@ -208,6 +216,13 @@ Tensor<typename Net::scalar_type> generate(const Net& net, Weights<typename Net:
                       std::to_string(Net::audio_dim) + ")");
   for (auto v : features)
     if (!std::isfinite(static_cast<double>(v))) throw value_error("generate: the features hold a NaN or infinity");
+  const double values = static_cast<double>(options.samples) * static_cast<double>(codes.size()) *
+                        static_cast<double>(options.frames_per_chunk) * static_cast<double>(Net::pose_dim);
+  if (values > static_cast<double>(max_generate_values))
+    throw value_error("generate: " + std::to_string(options.samples) + " samples of " + std::to_string(codes.size()) +
+                      " chunks make " + std::to_string(static_cast<std::uint64_t>(values)) +
+                      " values, over the limit of " + std::to_string(max_generate_values) +
+                      " (fewer samples, or the speech in parts)");
   Generator<Net> g(net, w, stats, initial, options);
   const std::size_t B = options.samples, L = options.frames_per_chunk, D = Net::pose_dim, n = codes.size();
   Tensor<T> out = Tensor<T>::from_shape({B, n * L, D});

@@ -242,6 +242,10 @@ inline Bvh parse_bvh(std::string_view text, const std::string& source = "<bvh>")
   }
   bvh.frame_time = tok.number("the frame time");
   if (!(bvh.frame_time > 0)) tok.fail("the frame time must be positive");
+  if (!(bvh.frame_time >= 1.0 / max_motion_fps && bvh.frame_time <= 1.0 / min_motion_fps))
+    tok.fail("the frame time " + detail::number_text(bvh.frame_time) + " s is outside [" +
+             detail::number_text(1.0 / max_motion_fps) + ", " + detail::number_text(1.0 / min_motion_fps) +
+             "] s (" + detail::number_text(min_motion_fps) + " to " + detail::number_text(max_motion_fps) + " fps)");
   if (!tok.rest_of_line().empty()) tok.fail("unexpected text after the frame time");
 
   // Frame lines: one per frame, exactly channel_count numbers each; blank lines are skipped.
@@ -273,9 +277,12 @@ inline Bvh parse_bvh(std::string_view text, const std::string& source = "<bvh>")
   return bvh;
 }
 
-/// Reads and parses a BVH file.
+/// The largest BVH file read (io::read_file; FREEMO_MAX_INPUT_MB overrides it).
+inline constexpr std::size_t bvh_max_bytes = std::size_t{256} << 20;
+
+/// Reads and parses a BVH file (at most bvh_max_bytes).
 inline Bvh read_bvh(const std::filesystem::path& path) {
-  Bvh b = parse_bvh(io::read_file(path), path.string());
+  Bvh b = parse_bvh(io::read_file(path, bvh_max_bytes), path.string());
   b.name = path.stem().string();
   return b;
 }
@@ -344,7 +351,14 @@ Motion<T> bvh_positions(const Bvh& bvh, const BvhOptions& options = {}) {
         for (int k = 0; k < 3; ++k) pos[i][k] = pp[k] + pr[3 * k] * t[0] + pr[3 * k + 1] * t[1] + pr[3 * k + 2] * t[2];
         rot[i] = mul(pr, r);
       }
-      for (std::size_t k = 0; k < 3; ++k) all.at(f, i, k) = static_cast<T>(pos[i][k]);
+      for (std::size_t k = 0; k < 3; ++k) {
+        const T v = static_cast<T>(pos[i][k]);
+        if (!std::isfinite(v))  // values such as 1e308 pass the parser and overflow here
+          throw format_error("BVH frame " + std::to_string(f) + ", joint '" + node.name + "': its position is not "
+                             "finite in " + (sizeof(T) == 4 ? "float" : "double") +
+                             " (the channel values or offsets are too large)");
+        all.at(f, i, k) = v;
+      }
     }
   }
   if (!options.joints.empty()) return all.select(all.skeleton.indices(options.joints));
@@ -360,7 +374,12 @@ Motion<T> bvh_positions(const Bvh& bvh, const BvhOptions& options = {}) {
 /// Reads a BVH file and returns its joint positions (forward kinematics).
 template <class T = float>
 Motion<T> load_bvh(const std::filesystem::path& path, const BvhOptions& options = {}) {
-  return bvh_positions<T>(read_bvh(path), options);
+  const Bvh b = read_bvh(path);
+  try {
+    return bvh_positions<T>(b, options);
+  } catch (const format_error& e) {
+    throw format_error("'" + path.string() + "': " + e.what());
+  }
 }
 
 /// BVH text of a 3D motion with position channels only (see the top of this header).

@@ -189,10 +189,13 @@ Motion<T> parse_csv(std::string_view text, const std::string& source = "<csv>", 
   return m;
 }
 
-/// Reads a CSV motion file.
+/// The largest CSV motion file read (io::read_file; FREEMO_MAX_INPUT_MB overrides it).
+inline constexpr std::size_t csv_motion_max_bytes = std::size_t{256} << 20;
+
+/// Reads a CSV motion file (at most csv_motion_max_bytes).
 template <class T = float>
 Motion<T> load_csv(const std::filesystem::path& path, double fps = 25.0) {
-  return parse_csv<T>(io::read_file(path), path.string(), fps, path.stem().string());
+  return parse_csv<T>(io::read_file(path, csv_motion_max_bytes), path.string(), fps, path.stem().string());
 }
 
 }  // namespace freemo::motion

@@ -290,12 +290,15 @@ inline Manifest parse_manifest(std::string_view text, const std::filesystem::pat
   return m;
 }
 
+/// The largest manifest load_manifest reads (io::read_file; FREEMO_MAX_INPUT_MB overrides it).
+inline constexpr std::size_t manifest_max_bytes = std::size_t{64} << 20;
+
 /// Reads a manifest file, or scans a folder of pairs matched by stem (see the top of this header).
 inline Manifest load_manifest(const std::filesystem::path& path, const ManifestOptions& opt = {}) {
   namespace fs = std::filesystem;
   std::error_code ec;
   if (!fs::is_directory(path, ec)) {
-    const std::string text = io::read_file(path);  // io_error when missing or unreadable
+    const std::string text = io::read_file(path, manifest_max_bytes);  // io_error when missing, unreadable, too large
     return parse_manifest(text, path.parent_path(), path.string(), opt);
   }
   auto has = [](const std::vector<std::string>& list, const std::string& e) {

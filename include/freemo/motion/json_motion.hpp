@@ -82,10 +82,14 @@ MotionSet<T> parse_official_json(std::string_view text, Skeleton skeleton, doubl
   return out;
 }
 
-/// Reads an official-layout JSON file.
+/// The largest JSON motion file read (io::read_file; FREEMO_MAX_INPUT_MB overrides it): a parsed JSON document takes
+/// several times its text, so this keeps a read within about 2 GB.
+inline constexpr std::size_t json_motion_max_bytes = std::size_t{128} << 20;
+
+/// Reads an official-layout JSON file (at most json_motion_max_bytes).
 template <class T = float>
 MotionSet<T> load_official_json(const std::filesystem::path& path, const Skeleton& skeleton, double fps = 25.0) {
-  return parse_official_json<T>(io::read_file(path), skeleton, fps, path.string());
+  return parse_official_json<T>(io::read_file(path, json_motion_max_bytes), skeleton, fps, path.string());
 }
 
 /// The official-layout JSON text of motions: [samples][frames][P·D], numbers, and null for a missing point.

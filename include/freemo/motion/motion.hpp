@@ -7,6 +7,7 @@
 
 #include <cmath>
 #include <cstddef>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -15,6 +16,21 @@
 #include "freemo/motion/skeleton.hpp"
 
 namespace freemo::motion {
+
+/// The frame rates a motion may have: 0.01 to 1000 frames per second (the command line's range too). Anything else (a
+/// BVH "Frame Time: 1e300", an input rate of 1e-300) is a broken file or a typo, and would make resampling or
+/// rendering use absurd sizes.
+inline constexpr double min_motion_fps = 0.01, max_motion_fps = 1000.0;
+
+/// value_error naming `what` unless fps lies in [min_motion_fps, max_motion_fps].
+inline void check_motion_fps(double fps, const std::string& what) {
+  if (!(fps >= min_motion_fps && fps <= max_motion_fps)) {
+    std::ostringstream s;
+    s << what << ": the frame rate " << fps << " fps is outside [" << min_motion_fps << ", " << max_motion_fps
+      << "] frames per second";
+    throw value_error(s.str());
+  }
+}
 
 template <class T = float>
 struct Motion {
@@ -49,12 +65,11 @@ struct Motion {
   T& conf(std::size_t frame, std::size_t point) { return confidence.data()[frame * points() + point]; }
   T conf(std::size_t frame, std::size_t point) const { return confidence.data()[frame * points() + point]; }
 
-  /// Throws freemo::shape_error / value_error unless shapes agree with the skeleton, fps is positive and finite, and
-  /// confidences lie in [0, 1].
+  /// Throws freemo::shape_error / value_error unless shapes agree with the skeleton, fps lies in [min_motion_fps,
+  /// max_motion_fps], and confidences lie in [0, 1].
   void validate() const {
     skeleton.validate();
-    if (!(fps > 0) || !std::isfinite(fps))
-      throw value_error("motion: fps must be positive, not " + std::to_string(fps));
+    check_motion_fps(fps, "motion");
     require_shape("motion", "positions", positions, {0, skeleton.size(), skeleton.dims});
     require_shape("motion", "confidence", confidence, {positions.shape()[0], skeleton.size()});
     for (std::size_t k = 0; k < confidence.size(); ++k) {

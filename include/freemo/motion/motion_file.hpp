@@ -86,7 +86,7 @@ MotionSet<T> load_motions(const std::filesystem::path& path, const LoadOptions& 
   if (e == ".csv") return {load_csv<T>(path, options.fps)};
   if (e == ".bvh") return {load_bvh<T>(path, options.bvh)};
   if (e == ".json") {
-    const std::string text = io::read_file(path);
+    const std::string text = io::read_file(path, json_motion_max_bytes);
     std::size_t i = 0;
     while (i < text.size() && std::isspace(static_cast<unsigned char>(text[i]))) ++i;
     if (i < text.size() && text[i] == '{') {

@@ -149,13 +149,17 @@ inline std::vector<std::filesystem::path> openpose_frame_files(const std::filesy
   return files;
 }
 
+/// The largest OpenPose frame file read (io::read_file; FREEMO_MAX_INPUT_MB overrides it): one frame is a few KB.
+inline constexpr std::size_t openpose_frame_max_bytes = std::size_t{16} << 20;
+
 /// Reads OpenPose frame files (one frame each, in the given order) into a 2D motion of `layout` at `fps`.
 template <class T = float>
 Motion<T> read_openpose(const std::vector<std::filesystem::path>& files, const Skeleton& layout = freemo54(),
                         double fps = 25.0) {
   detail::openpose_layout(layout, "OpenPose reader");
   Motion<T> m = Motion<T>::zeros(layout, files.size(), fps);
-  for (std::size_t f = 0; f < files.size(); ++f) parse_openpose_frame(io::read_file(files[f]), files[f].string(), m, f);
+  for (std::size_t f = 0; f < files.size(); ++f)
+    parse_openpose_frame(io::read_file(files[f], openpose_frame_max_bytes), files[f].string(), m, f);
   return m;
 }
 

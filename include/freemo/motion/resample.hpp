@@ -26,9 +26,13 @@ inline std::size_t resampled_frames(std::size_t frames, double fps_in, double fp
 template <class T>
 Motion<T> resample(const Motion<T>& m, double fps_out) {
   m.validate();
-  if (!(fps_out > 0) || !std::isfinite(fps_out))
-    throw value_error("resample: the target frame rate must be positive, not " + std::to_string(fps_out));
+  check_motion_fps(fps_out, "resample: the target");
   const std::size_t F = m.frames(), n = resampled_frames(F, m.fps, fps_out), P = m.points(), D = m.dims();
+  // Bounded output: at most 2^28 values (1 GiB of float), e.g. 900 hours of 54 2-D points at 25 fps.
+  if (static_cast<double>(n) * static_cast<double>(P * (D + 1)) > static_cast<double>(std::size_t{1} << 28))
+    throw value_error("resample: " + std::to_string(F) + " frames at " + std::to_string(m.fps) + " fps become " +
+                      std::to_string(n) + " frames at " + std::to_string(fps_out) +
+                      " fps, over the limit of 2^28 values of a motion");
   Motion<T> out = Motion<T>::zeros(m.skeleton, n, fps_out);
   for (std::size_t j = 0; j < n; ++j) {
     const double s = static_cast<double>(j) * m.fps / fps_out;

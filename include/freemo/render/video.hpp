@@ -92,8 +92,9 @@ inline VideoReport render_video(const Layout& layout, const std::filesystem::pat
   }
   if (!out.has_filename()) throw io_error("cannot write '" + out.string() + "': the path names no file");
   const std::filesystem::path dir = out.has_parent_path() ? out.parent_path() : std::filesystem::path(".");
-  const std::filesystem::path tmp =
-      dir / ("." + out.filename().string() + ".tmp-" + io::detail::unique_suffix() + out.extension().string());
+  io::detail::remove_stale_temporaries(dir, out);
+  const std::filesystem::path tmp = io::detail::temporary_path(dir, out, out.extension().string());
+  const io::detail::RegisteredTemporary registered(tmp);  // removed on SIGINT / SIGTERM (remove_temporaries_on_signals)
   struct RemoveTmp {
     const std::filesystem::path& p;
     bool keep = false;

@@ -449,9 +449,14 @@ inline TextGrid parse_textgrid(std::string_view bytes, std::string_view source =
   return detail::TgParser(source, text).parse();
 }
 
-/// Reads the TextGrid file at `path`. Throws freemo::io_error (unreadable) or freemo::format_error (malformed).
+/// The largest TextGrid read_textgrid reads (io::read_file; FREEMO_MAX_INPUT_MB overrides it): hours of annotated
+/// speech take a few MB.
+inline constexpr std::size_t textgrid_max_bytes = std::size_t{16} << 20;
+
+/// Reads the TextGrid file at `path`. Throws freemo::io_error (unreadable, not a regular file, over
+/// textgrid_max_bytes) or freemo::format_error (malformed).
 inline TextGrid read_textgrid(const std::filesystem::path& path) {
-  const std::string bytes = io::read_file(path);
+  const std::string bytes = io::read_file(path, textgrid_max_bytes);
   return parse_textgrid(bytes, path.string());
 }
 
