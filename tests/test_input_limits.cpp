@@ -25,6 +25,7 @@
 #include "freemo/io/atomic_file.hpp"
 #include "freemo/motion/bvh.hpp"
 #include "freemo/motion/motion.hpp"
+#include "freemo/motion/motion_file.hpp"
 #include "freemo/motion/resample.hpp"
 #include "freemo/motion/skeleton.hpp"
 #include "freemo/text/textgrid.hpp"
@@ -135,6 +136,51 @@ TEST_CASE("non-finite values are refused, naming where: a float WAV holding NaN,
   CHECK_THROWS_WITH_AS(motion::bvh_positions<float>(parsed),
                        doctest::Contains("BVH frame 1, joint 'Hips': its position is not finite in float"),
                        format_error);
+}
+
+TEST_CASE("a present point with a non-finite position is refused; a missing one may hold NaN") {
+  motion::Motion<float> m = motion::Motion<float>::zeros(motion::freemo54(), 3, 25.0);
+  m.at(1, 4, 0) = std::numeric_limits<float>::quiet_NaN();
+  m.conf(1, 4) = 0.0f;  // missing: its position means nothing
+  m.validate();
+  m.conf(1, 4) = 0.5f;
+  const std::string expected =
+      "frame 1, point '" + m.skeleton.joints[4] + "' has a non-finite position (nan) but confidence 0.5";
+  CHECK_THROWS_WITH_AS(m.validate(), doctest::Contains(expected.c_str()), value_error);
+  m.at(1, 4, 0) = std::numeric_limits<float>::infinity();
+  CHECK_THROWS_AS(motion::save_motions(scratch("inf.json"), motion::MotionSet<float>{m}), value_error);
+  CHECK_FALSE(fs::exists(scratch("inf.json")));
+}
+
+TEST_CASE("BVH and skeleton checks take linear time: 100,000 flat joints, a chain of 100,000") {
+  // A flat hierarchy of 100,000 joints, each with an End Site (200,001 nodes, 6.6 MB): the name checks compared
+  // every pair (1.2 s for 20,000 joints at -O1, so about 30 s for these); now each name is looked up once. The
+  // bound is generous, for sanitizer builds.
+  std::string text = "HIERARCHY\nROOT Hips\n{\nOFFSET 0 0 0\nCHANNELS 3 Xposition Yposition Zposition\n";
+  for (int i = 0; i < 100000; ++i)
+    text += "JOINT j" + std::to_string(i) + "\n{\nOFFSET 1 0 0\nCHANNELS 0\nEnd Site\n{\nOFFSET 0 1 0\n}\n}\n";
+  text += "}\nMOTION\nFrames: 1\nFrame Time: 0.04\n0 0 0\n";
+  const auto t0 = std::chrono::steady_clock::now();
+  const motion::Bvh b = motion::parse_bvh(text);
+  CHECK(b.nodes.size() == 200001);
+  CHECK(b.nodes.back().name == "j99999_end");
+  const motion::Motion<float> flat = motion::bvh_positions<float>(b);
+  CHECK(flat.points() == 200001);  // the End Sites are points too (BvhOptions::end_sites)
+  // A chain: every joint the parent of the next (the cycle check walked to the root from each joint).
+  motion::Skeleton chain;
+  chain.name = "chain";
+  chain.dims = 3;
+  for (int i = 0; i < 100000; ++i) {
+    chain.joints.push_back("c" + std::to_string(i));
+    chain.parents.push_back(i - 1);
+  }
+  chain.validate();
+  chain.parents[0] = 99999;  // now a cycle
+  CHECK_THROWS_WITH_AS(chain.validate(), doctest::Contains("form a cycle"), value_error);
+  chain.parents[0] = -1;
+  chain.joints[99999] = "c5";
+  CHECK_THROWS_WITH_AS(chain.validate(), doctest::Contains("joint name 'c5' is used twice"), value_error);
+  CHECK(seconds_since(t0) < 15.0);  // measured 1 s unoptimised; the pairwise checks: about 30 s at -O1
 }
 
 TEST_CASE("frame rates outside [0.01, 1000] fps are refused, in a motion, a BVH and a resampling") {

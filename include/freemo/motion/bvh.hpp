@@ -34,6 +34,7 @@
 #include <numbers>
 #include <string>
 #include <string_view>
+#include <unordered_set>
 #include <vector>
 
 #include "freemo/core/error.hpp"
@@ -105,8 +106,10 @@ inline Bvh parse_bvh(std::string_view text, const std::string& source = "<bvh>")
   if (tok.at_end()) detail::fail_at(source, 1, "empty file, expected HIERARCHY");
   if (tok.next("HIERARCHY") != "HIERARCHY") tok.fail("expected HIERARCHY at the start of the file");
 
-  // Iterative descent: `stack` holds the open nodes; a '}' closes the innermost one.
+  // Iterative descent: `stack` holds the open nodes; a '}' closes the innermost one. `names` makes the name checks
+  // linear in the number of nodes.
   std::vector<int> stack;
+  std::unordered_set<std::string> names;
   auto read_offset = [&](BvhNode& n) {
     const std::string_view kw = tok.next("OFFSET");
     if (kw != "OFFSET") tok.fail("expected OFFSET for '" + n.name + "', found " + quote(kw));
@@ -156,6 +159,7 @@ inline Bvh parse_bvh(std::string_view text, const std::string& source = "<bvh>")
       auto [name, brace] = node_name(kw == "ROOT" ? "ROOT" : "JOINT");
       n.name = std::move(name);
       n.parent = stack.empty() ? -1 : stack.back();
+      if (!names.insert(n.name).second) tok.fail("two nodes are named '" + n.name + "'");
       if (!brace) open_brace("'" + n.name + "'");
       read_offset(n);
       const std::string_view ch = tok.next("CHANNELS");
@@ -199,12 +203,8 @@ inline Bvh parse_bvh(std::string_view text, const std::string& source = "<bvh>")
       n.parent = stack.back();
       const std::string base = bvh.nodes[static_cast<std::size_t>(n.parent)].name + "_end";
       n.name = base;
-      for (int k = 2;; ++k) {
-        bool taken = false;
-        for (const auto& o : bvh.nodes) taken = taken || o.name == n.name;
-        if (!taken) break;
-        n.name = base + std::to_string(k);
-      }
+      for (int k = 2; names.count(n.name) != 0; ++k) n.name = base + std::to_string(k);
+      names.insert(n.name);
       open_brace("End Site");
       read_offset(n);
       n.first_channel = bvh.channel_count;
@@ -216,10 +216,6 @@ inline Bvh parse_bvh(std::string_view text, const std::string& source = "<bvh>")
   }
   if (bvh.nodes.empty()) tok.fail("MOTION before any ROOT");
   if (bvh.channel_count == 0) tok.fail("the hierarchy has no channels");
-  for (std::size_t i = 0; i < bvh.nodes.size(); ++i)
-    for (std::size_t j = i + 1; j < bvh.nodes.size(); ++j)
-      if (bvh.nodes[i].name == bvh.nodes[j].name)
-        detail::fail_at(source, tok.last_line(), "two nodes are named '" + bvh.nodes[i].name + "'");
 
   // "Frames: N" and "Frame Time: t" (also accepted: "Frames : N").
   std::string_view t = tok.next("'Frames:'");

@@ -66,18 +66,28 @@ struct Motion {
   T conf(std::size_t frame, std::size_t point) const { return confidence.data()[frame * points() + point]; }
 
   /// Throws freemo::shape_error / value_error unless shapes agree with the skeleton, fps lies in [min_motion_fps,
-  /// max_motion_fps], and confidences lie in [0, 1].
+  /// max_motion_fps], confidences lie in [0, 1] and every present point (confidence > 0) has a finite position.
   void validate() const {
     skeleton.validate();
     check_motion_fps(fps, "motion");
     require_shape("motion", "positions", positions, {0, skeleton.size(), skeleton.dims});
     require_shape("motion", "confidence", confidence, {positions.shape()[0], skeleton.size()});
+    const std::size_t D = skeleton.dims;
     for (std::size_t k = 0; k < confidence.size(); ++k) {
       const T c = confidence.data()[k];
       if (!(c >= T(0) && c <= T(1)))
         throw value_error("motion: confidence " + std::to_string(static_cast<double>(c)) + " of frame " +
                           std::to_string(k / skeleton.size()) + ", point '" + skeleton.joints[k % skeleton.size()] +
                           "' is outside [0, 1]");
+      // A present point needs a finite position; a missing one (confidence 0) may hold anything (NaN in .npy files).
+      if (c > T(0))
+        for (std::size_t a = 0; a < D; ++a)
+          if (!std::isfinite(static_cast<double>(positions.data()[k * D + a])))
+            throw value_error("motion: frame " + std::to_string(k / skeleton.size()) + ", point '" +
+                              skeleton.joints[k % skeleton.size()] + "' has a non-finite position (" +
+                              std::to_string(static_cast<double>(positions.data()[k * D + a])) +
+                              ") but confidence " + std::to_string(static_cast<double>(c)) +
+                              " (give it confidence 0 to mark it missing)");
     }
   }
 

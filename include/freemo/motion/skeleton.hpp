@@ -19,6 +19,7 @@
 #include <optional>
 #include <string>
 #include <string_view>
+#include <unordered_set>
 #include <utility>
 #include <vector>
 
@@ -63,21 +64,30 @@ struct Skeleton {
     if (parents.size() != joints.size())
       throw value_error(who + std::to_string(joints.size()) + " joint names but " + std::to_string(parents.size()) +
                         " parents");
+    std::unordered_set<std::string_view> seen;  // linear in the number of joints, however many there are
+    seen.reserve(joints.size());
     for (std::size_t i = 0; i < joints.size(); ++i) {
       if (joints[i].empty()) throw value_error(who + "joint " + std::to_string(i) + " has an empty name");
-      for (std::size_t j = 0; j < i; ++j)
-        if (joints[j] == joints[i]) throw value_error(who + "joint name '" + joints[i] + "' is used twice");
+      if (!seen.insert(joints[i]).second) throw value_error(who + "joint name '" + joints[i] + "' is used twice");
       const int p = parents[i];
       if (p < -1 || p >= static_cast<int>(joints.size()) || p == static_cast<int>(i))
         throw value_error(who + "joint '" + joints[i] + "' has parent index " + std::to_string(p));
     }
-    // No cycles: walking up from any point reaches a root within size() steps.
+    // No cycles: walking up from any point reaches a root. Each joint is walked once (0 not yet, 1 on the current
+    // walk, 2 known to reach a root), so a deep chain costs linear time too.
+    std::vector<unsigned char> state(joints.size(), 0);
+    std::vector<std::size_t> walk;
     for (std::size_t i = 0; i < joints.size(); ++i) {
-      int p = parents[i];
-      for (std::size_t steps = 0; p >= 0; ++steps) {
-        if (steps > joints.size()) throw value_error(who + "the parents of joint '" + joints[i] + "' form a cycle");
-        p = parents[static_cast<std::size_t>(p)];
+      walk.clear();
+      std::size_t j = i;
+      while (state[j] == 0) {
+        state[j] = 1;
+        walk.push_back(j);
+        if (parents[j] < 0) break;
+        j = static_cast<std::size_t>(parents[j]);
+        if (state[j] == 1) throw value_error(who + "the parents of joint '" + joints[i] + "' form a cycle");
       }
+      for (std::size_t k : walk) state[k] = 2;
     }
   }
 
