@@ -303,9 +303,7 @@ inline model::SwitchSpec prosody_spec(const Settings& s) {
 inline motion::Split checked_options(const Settings& s) {
   const std::string ext = std::filesystem::path(s.output).extension().string();
   if (ext != ".md" && ext != ".json") throw value_error("eval: -o must end in .md or .json, got '" + s.output + "'");
-  if (s.samples == 0 || s.samples > model::max_generate_samples)
-    throw value_error("eval: --samples must be 1 to " + std::to_string(model::max_generate_samples) + ", not " +
-                      std::to_string(s.samples));
+  model::check_sample_count(s.samples, "eval: --samples");
   if (s.quality_repeats == 0) throw value_error("eval: --quality-repeats must be positive");
   prosody_spec(s);  // refuses a --switch-rate outside [0, 1]
   const std::optional<motion::Split> split = motion::parse_split(s.split);

@@ -83,9 +83,7 @@ int run(const Settings& s, const io::Checkpoint& ckpt, const std::string& model_
   const fs::path out(s.output);
   const std::string ext = out.extension().string();
   if (ext != ".npy" && ext != ".json") throw value_error("generate: -o must end in .npy or .json, got '" + s.output + "'");
-  if (s.samples == 0 || s.samples > model::max_generate_samples)
-    throw value_error("generate: --samples must be 1 to " + std::to_string(model::max_generate_samples) + ", not " +
-                      std::to_string(s.samples));
+  model::check_sample_count(s.samples, "generate: --samples");
 
   model::Parameters<Net> params(Net{}, 0);
   model::load_into(params, ckpt, model_path);

@@ -42,6 +42,13 @@ namespace freemo::model {
 /// values of one generated array (2^28: 1 GiB of float, e.g. 64 sequences of 1.5 hours).
 inline constexpr std::size_t max_generate_samples = 1024, max_generate_values = std::size_t{1} << 28;
 
+/// value_error unless 1 <= samples <= max_generate_samples; `what` names the value in the message.
+inline void check_sample_count(std::size_t samples, const std::string& what) {
+  if (samples == 0 || samples > max_generate_samples)
+    throw value_error(what + " must be 1 to " + std::to_string(max_generate_samples) + ", not " +
+                      std::to_string(samples));
+}
+
 struct GenerateOptions {
   std::size_t samples = 64;   ///< sequences generated at once (official batch 64; at most max_generate_samples)
   std::uint64_t seed = 0;     ///< seeds the prior's draws
@@ -129,9 +136,7 @@ class Generator {
   Generator(const Net& net, Weights<T> w, const motion::NormStats<T>& stats, const Tensor<T>& initial,
             const GenerateOptions& options = {})
       : net_(&net), w_(w), stats_(&stats), opt_(options), rng_(options.seed) {
-    if (opt_.samples == 0 || opt_.samples > max_generate_samples)
-      throw value_error("generate: samples must be 1 to " + std::to_string(max_generate_samples) + ", not " +
-                        std::to_string(opt_.samples));
+    check_sample_count(opt_.samples, "generate: samples");
     if (opt_.frames_per_chunk == 0 || opt_.frames_per_chunk > 100000)
       throw value_error("generate: frames_per_chunk must be 1 to 100000, not " +
                         std::to_string(opt_.frames_per_chunk));
