@@ -1,16 +1,22 @@
 // Model benchmarks of the `paper` preset (freemo::model::PaperFreeMo<float>, 21,790,424 parameters) on one thread:
 //
-//   Generate/<trans|zero>/B<1|64>/fp32  one generation step, FreeMo::predict: the encoder on the previous
+//   Generate/<trans|zero>/B<1|64>/<p>   one generation step, FreeMo::predict: the encoder on the previous
 //                                       25-frame chunk, z from the prior (trans) or zero + G_r(audio) (zero), the
 //                                       decoder's 25 frames (1 s of motion at 25 fps). Dropout off (inference).
-//   Objective/<trans|zero>/B64/fp32     one training objective of 64 windows with its backward (parameter gradients).
-//   TrainStep/B64+64/fp32               one training step: zero the gradients, objective(trans, 64 windows) +
+//   Objective/<trans|zero>/B64/<p>      one training objective of 64 windows with its backward (parameter gradients).
+//   TrainStep/B64+64/<p>                one training step: zero the gradients, objective(trans, 64 windows) +
 //                                       objective(zero, 64 windows), both accumulating, clip_grad_norm(5), one Adam
 //                                       step (lr 1e-4, the official trainer's optimiser), training mode (Dropout on
 //                                       in G_r).
-//   TrainerStep/B64+64/fp32/threads:N   the same step through freemo::model::Trainer (model/train.hpp) with N threads
+//   TrainerStep/B64+64/<p>/threads:N    the same step through freemo::model::Trainer (model/train.hpp) with N threads
 //                                       (one shard per mode: the c = 1 and c = 0 batches in parallel at N = 2); wall
 //                                       time.
+//   Peak/GEMM/<p>                       this machine's matrix-product peak in each precision, for the rooflines: a
+//                                       (1024 x 1024) x (1024 x 1024) product, Eigen's kernel in fp32 (its packing
+//                                       included), the kit's bf16 kernel on operands converted beforehand in bf16.
+//   Peak/ReadBandwidth                  memory bandwidth: a sum over 512 MiB of float (bytes/s counter).
+// <p> is the precision of the layers' matrix products (nn/precision.hpp): fp32, or bf16 where the CPU has
+// AVX512_BF16 (the bf16 cases are not registered elsewhere, and the program says so in its context).
 //
 // bench/run_model_benchmarks.py runs this program with the PyTorch peer bench/peer_pytorch_model.py (the same model
 // in PyTorch, tests/reference/freemo_reference.py) in the same run and prints the comparison (docs/performance.md).
@@ -27,11 +33,14 @@
 #include <cstdint>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "freemo/core/random.hpp"
 #include "freemo/core/tensor.hpp"
 #include "freemo/model/presets.hpp"
 #include "freemo/model/train.hpp"
+#include "freemo/nn/bf16_gemm.hpp"
+#include "freemo/nn/precision.hpp"
 #include "freemo/optim/adam.hpp"
 #include "freemo/optim/clip.hpp"
 
@@ -41,6 +50,8 @@ using freemo::Shape;
 using freemo::Tensor;
 using namespace freemo::model;
 using Net = PaperFreeMo<float>;
+using freemo::nn::Precision;
+using freemo::nn::ProductPrecision;
 static_assert(Net::parameter_count == paper_parameter_count);
 
 constexpr std::size_t kSteps = 25;       // frames per chunk: 1 s of motion at 25 fps
@@ -111,15 +122,18 @@ Window<float> make_window(std::size_t batch, std::uint64_t seed) {
 struct GenerateCase {
   Tensor<float> previous, audio, motion;
   Net::Workspace ws;
+  freemo::nn::detail::bf16::WeightCache weights_bf16;  // as freemo::model::Generator keeps one in bf16
 };
 
-void BM_Generate(benchmark::State& state, Mode mode, std::size_t batch) {
+void BM_Generate(benchmark::State& state, Mode mode, std::size_t batch, Precision precision) {
   auto& model = shared_model();
-  static std::unique_ptr<GenerateCase> cases[2][2];
-  auto& c = cases[mode == Mode::zero][batch > 1];
+  const ProductPrecision scope(precision);
+  static std::unique_ptr<GenerateCase> cases[2][2][2];
+  auto& c = cases[mode == Mode::zero][batch > 1][precision == Precision::bf16];
+  if (!c) c = std::make_unique<GenerateCase>();
+  const freemo::nn::detail::bf16::UseWeightCache cached(precision == Precision::bf16 ? &c->weights_bf16 : nullptr);
   freemo::Rng rng(7);
-  if (!c) {
-    c = std::make_unique<GenerateCase>();
+  if (c->previous.dimension() == 0) {  // first call of this case: inputs and a warm-up
     c->previous = random_tensor({batch, 108, kSteps}, 11);
     c->audio = random_tensor({batch, 13, kAudioLen}, 12, 10.0);
     model.net().predict(model.weights(), mode, c->previous, c->audio, kSteps, rng, c->motion, c->ws);  // warm-up
@@ -131,6 +145,8 @@ void BM_Generate(benchmark::State& state, Mode mode, std::size_t batch) {
   }
   const double b = static_cast<double>(batch);
   set_counters(state, b * predict_flops(mode == Mode::zero), b * static_cast<double>(kSteps));
+  state.counters["weight_bytes"] = benchmark::Counter(static_cast<double>(Net::parameter_count) *
+                                                      (precision == Precision::bf16 ? 2.0 : 4.0));
 }
 
 // ---- training ---------------------------------------------------------------------------------------------------
@@ -144,8 +160,9 @@ struct TrainCase {
   std::uint64_t step = 0;
 };
 
-TrainCase& train_case(std::size_t batch) {
-  static std::unique_ptr<TrainCase> c;
+TrainCase& train_case(std::size_t batch, Precision precision) {
+  static std::unique_ptr<TrainCase> cases[2];
+  auto& c = cases[precision == Precision::bf16];
   if (!c) {
     c = std::make_unique<TrainCase>();
     c->trans = make_window(batch, 21);
@@ -164,9 +181,10 @@ void train_step(Parameters<Net>& model, TrainCase& c, const LossOptions& opt) {
   c.adam.step(model);
 }
 
-void BM_TrainStep(benchmark::State& state, std::size_t batch) {
+void BM_TrainStep(benchmark::State& state, std::size_t batch, Precision precision) {
   auto& model = shared_model();
-  auto& c = train_case(batch);
+  const ProductPrecision scope(precision);
+  auto& c = train_case(batch, precision);
   const LossOptions opt = paper_loss_options();
   if (c.step == 0) train_step(model, c, opt);  // warm-up: sizes the workspaces and the optimiser state
   for (auto _ : state) {
@@ -207,12 +225,13 @@ freemo::motion::Batch<float> as_batch(const Window<float>& w) {
   return b;
 }
 
-void BM_TrainerStep(benchmark::State& state, std::size_t threads) {
+void BM_TrainerStep(benchmark::State& state, std::size_t threads, Precision precision) {
   auto& model = shared_model();
-  auto& c = train_case(64);
+  auto& c = train_case(64, precision);
   TrainOptions o;
   o.batch = 64;
   o.threads = threads;
+  o.precision = precision;
   o.shards = 1;
   Trainer<Net> trainer(model, shape_dataset(), o);
   const auto bt = as_batch(c.trans), bz = as_batch(c.zero);
@@ -225,9 +244,10 @@ void BM_TrainerStep(benchmark::State& state, std::size_t threads) {
   set_counters(state, 3.0 * 64.0 * (objective_forward_flops(false) + objective_forward_flops(true)), 0.0);
 }
 
-void BM_Objective(benchmark::State& state, Mode mode, std::size_t batch) {
+void BM_Objective(benchmark::State& state, Mode mode, std::size_t batch, Precision precision) {
   auto& model = shared_model();
-  auto& c = train_case(batch);
+  const ProductPrecision scope(precision);
+  auto& c = train_case(batch, precision);
   const LossOptions opt = paper_loss_options();
   const Window<float>& in = mode == Mode::trans ? c.trans : c.zero;
   Net::Workspace& ws = mode == Mode::trans ? c.ws_trans : c.ws_zero;
@@ -242,28 +262,77 @@ void BM_Objective(benchmark::State& state, Mode mode, std::size_t batch) {
   set_counters(state, 3.0 * b * objective_forward_flops(mode == Mode::zero), 0.0);
 }
 
-// Case names are the ones bench/peer_pytorch_model.py uses; the last part is the precision (this program: fp32).
+// ---- this machine's peaks, for the rooflines ----------------------------------------------------------------------
+constexpr std::size_t kPeakSize = 1024;
+
+void BM_PeakGemm(benchmark::State& state, Precision precision) {
+  namespace bf = freemo::nn::detail::bf16;
+  using Mat = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+  const auto n = static_cast<Eigen::Index>(kPeakSize);
+  const Mat a = Mat::Random(n, n), b = Mat::Random(n, n);
+  Mat c(n, n);
+  bf::Buffer a16;
+  bf::PanelBuffer b16;
+  if (precision == Precision::bf16) {  // the kernel alone: operands converted once, outside the timing
+    bf::pack_rows_operand(a.data(), kPeakSize, true, kPeakSize, kPeakSize, a16);
+    bf::pack_panel_operand(b.data(), kPeakSize, false, kPeakSize, kPeakSize, b16);
+  }
+  for (auto _ : state) {
+    if (precision == Precision::bf16)
+      bf::gemm_packed(kPeakSize, kPeakSize, bf::padded_depth(kPeakSize), a16.data(), b16.data(), c.data(), kPeakSize,
+                      false);
+    else
+      c.noalias() = a * b;
+    benchmark::DoNotOptimize(c.data());
+    benchmark::ClobberMemory();
+  }
+  set_counters(state, 2.0 * static_cast<double>(kPeakSize * kPeakSize * kPeakSize), 0.0);
+}
+
+void BM_PeakReadBandwidth(benchmark::State& state) {
+  const std::size_t n = (std::size_t{512} << 20) / sizeof(float);
+  std::vector<float> data(n, 1.0f);
+  for (auto _ : state) {
+    Eigen::Map<const Eigen::ArrayXf> m(data.data(), static_cast<Eigen::Index>(n));
+    float s = m.sum();
+    benchmark::DoNotOptimize(s);
+  }
+  state.counters["bytes/s"] = benchmark::Counter(static_cast<double>(n * sizeof(float)) *
+                                                     static_cast<double>(state.iterations()),
+                                                 benchmark::Counter::kIsRate);
+}
+
+// Case names are the ones bench/peer_pytorch_model.py uses; the last part is the precision of the products.
 void register_all() {
-  for (std::size_t b : {std::size_t{1}, std::size_t{64}})
+  std::vector<Precision> precisions{Precision::fp32};
+  if (freemo::nn::bf16_supported()) precisions.push_back(Precision::bf16);
+  for (Precision p : precisions) {
+    const std::string tag = std::string("/") + freemo::nn::precision_name(p);
+    for (std::size_t b : {std::size_t{1}, std::size_t{64}})
+      for (Mode m : {Mode::trans, Mode::zero}) {
+        const std::string name =
+            std::string("Generate/") + (m == Mode::trans ? "trans" : "zero") + "/B" + std::to_string(b) + tag;
+        benchmark::RegisterBenchmark(name.c_str(), [=](benchmark::State& s) { BM_Generate(s, m, b, p); })
+            ->Unit(benchmark::kMillisecond);
+      }
     for (Mode m : {Mode::trans, Mode::zero}) {
-      const std::string name = std::string("Generate/") + (m == Mode::trans ? "trans" : "zero") + "/B" +
-                               std::to_string(b) + "/fp32";
-      benchmark::RegisterBenchmark(name.c_str(), [=](benchmark::State& s) { BM_Generate(s, m, b); })
+      const std::string name = std::string("Objective/") + (m == Mode::trans ? "trans" : "zero") + "/B64" + tag;
+      benchmark::RegisterBenchmark(name.c_str(), [=](benchmark::State& s) { BM_Objective(s, m, 64, p); })
           ->Unit(benchmark::kMillisecond);
     }
-  for (Mode m : {Mode::trans, Mode::zero}) {
-    const std::string name = std::string("Objective/") + (m == Mode::trans ? "trans" : "zero") + "/B64/fp32";
-    benchmark::RegisterBenchmark(name.c_str(), [=](benchmark::State& s) { BM_Objective(s, m, 64); })
+    benchmark::RegisterBenchmark(("TrainStep/B64+64" + tag).c_str(),
+                                 [=](benchmark::State& s) { BM_TrainStep(s, 64, p); })
+        ->Unit(benchmark::kMillisecond);
+    for (std::size_t t : {std::size_t{1}, std::size_t{2}}) {
+      const std::string name = "TrainerStep/B64+64" + tag + "/threads:" + std::to_string(t);
+      benchmark::RegisterBenchmark(name.c_str(), [=](benchmark::State& s) { BM_TrainerStep(s, t, p); })
+          ->Unit(benchmark::kMillisecond)
+          ->UseRealTime();
+    }
+    benchmark::RegisterBenchmark(("Peak/GEMM" + tag).c_str(), [=](benchmark::State& s) { BM_PeakGemm(s, p); })
         ->Unit(benchmark::kMillisecond);
   }
-  benchmark::RegisterBenchmark("TrainStep/B64+64/fp32", [](benchmark::State& s) { BM_TrainStep(s, 64); })
-      ->Unit(benchmark::kMillisecond);
-  for (std::size_t t : {std::size_t{1}, std::size_t{2}}) {
-    const std::string name = "TrainerStep/B64+64/fp32/threads:" + std::to_string(t);
-    benchmark::RegisterBenchmark(name.c_str(), [=](benchmark::State& s) { BM_TrainerStep(s, t); })
-        ->Unit(benchmark::kMillisecond)
-        ->UseRealTime();
-  }
+  benchmark::RegisterBenchmark("Peak/ReadBandwidth", BM_PeakReadBandwidth)->Unit(benchmark::kMillisecond);
 }
 
 }  // namespace
@@ -276,6 +345,8 @@ int main(int argc, char** argv) {
                                                    std::to_string(EIGEN_MINOR_VERSION));
   benchmark::AddCustomContext("eigen_simd", Eigen::SimdInstructionSetsInUse());
   benchmark::AddCustomContext("eigen_threads", std::to_string(Eigen::nbThreads()));
+  benchmark::AddCustomContext("bf16", freemo::nn::bf16_supported() ? "AVX512_BF16 (bf16 cases registered)"
+                                                                   : "not on this CPU (no bf16 cases)");
   benchmark::Initialize(&argc, argv);
   if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
   benchmark::RunSpecifiedBenchmarks();

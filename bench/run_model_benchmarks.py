@@ -17,8 +17,15 @@ bench_model is taken from <build-dir>/bin (default <repo>/build); when it is mis
 that one target there. Raw results (Google Benchmark JSON, peer JSON) and the table are written to
 <build-dir>/bench-results/. Only medians are quoted. Times are CPU time per call of the one thread on both sides.
 
-Targets, fp32 against PyTorch fp32 on OpenBLAS (same machine, one thread each): a generation step at least 8x faster
-at batch 1 and 1.5x at batch 64, a training step on 64 + 64 windows 1.5x.
+Targets (same machine, one thread each, PyTorch in the same precision): fp32 generation at least 8x PyTorch fp32 at
+batch 1 and 1.5x at batch 64, an fp32 training step on 64 + 64 windows 1.5x; bf16 generation 2.5x PyTorch bf16 at
+batch 1 and 1.25x at batch 64 (and within 1.2x of the bf16 roofline), a bf16 training step 2.5x PyTorch's best working
+precision (bf16 autocast where the installed PyTorch can train with it, else fp32, which the table says) and within
+1.3x of the bf16 roofline; the 2-thread Trainer at least 1.8x its 1-thread step.
+
+Rooflines: a case's FLOPs (its FLOP_per_call counter) at the peak of its precision, Peak/GEMM/<p> of the same
+bench_model run; at batch 1 also its weights' bytes (fp32: 4 per parameter, bf16: 2) at the measured read bandwidth
+(Peak/ReadBandwidth), whichever is longer. The column "× roofline" is ours / roofline (1 is the roofline itself).
 """
 
 import argparse
@@ -38,7 +45,14 @@ TARGETS = [  # (case name, needed speed-up over PyTorch in the same precision)
     ("Generate/trans/B1/fp32", 8.0), ("Generate/zero/B1/fp32", 8.0),
     ("Generate/trans/B64/fp32", 1.5), ("Generate/zero/B64/fp32", 1.5),
     ("TrainStep/B64+64/fp32", 1.5),
+    ("Generate/trans/B1/bf16", 2.5), ("Generate/zero/B1/bf16", 2.5),
+    ("Generate/trans/B64/bf16", 1.25), ("Generate/zero/B64/bf16", 1.25),
+    ("TrainStep/B64+64/bf16", 2.5),
 ]
+ROOFLINE_TARGETS = {  # case name: at most this many times its roofline
+    "Generate/trans/B64/bf16": 1.2, "Generate/zero/B64/bf16": 1.2, "TrainStep/B64+64/bf16": 1.3,
+}
+THREAD_TARGET = 1.8  # TrainerStep .../threads:2 against .../threads:1, each precision
 
 
 
@@ -88,12 +102,31 @@ def medians(cpp):
         unit = UNIT_SECONDS[b.get("time_unit", "ns")]
         out[b["run_name"]] = {"time_s": b["cpu_time"] * unit, "wall_s": b["real_time"] * unit,
                               "gflops": b.get("GFLOP/s", float("nan")), "rtf": b.get("RTF"),
-                              "repetitions": b.get("repetitions", 0)}
+                              "flops": b.get("FLOP_per_call"), "weight_bytes": b.get("weight_bytes"),
+                              "bytes_per_s": b.get("bytes/s"), "repetitions": b.get("repetitions", 0)}
     return out
 
 
 def fmt_ms(s):
     return "n/a" if s is None else f"{s * 1e3:.1f}"
+
+
+def precision_of(name):
+    parts = name.split("/")
+    return next((p for p in parts if p in ("fp32", "bf16")), None)
+
+
+def roofline_s(name, v, med):
+    """The case's roofline in seconds (None when the peaks were not measured)."""
+    p = precision_of(name)
+    peak = med.get(f"Peak/GEMM/{p}")
+    if not v or not v.get("flops") or not peak or not peak.get("gflops"):
+        return None
+    t = v["flops"] / (peak["gflops"] * 1e9)
+    bw = med.get("Peak/ReadBandwidth", {}).get("bytes_per_s")
+    if "/B1/" in name and v.get("weight_bytes") and bw:
+        t = max(t, v["weight_bytes"] / bw)
+    return t
 
 
 def table(cpp, peer, quick):
@@ -105,9 +138,13 @@ def table(cpp, peer, quick):
     lines.append(f"- date: {ctx.get('date') or datetime.datetime.now().astimezone().isoformat(timespec='minutes')}")
     lines.append(f"- CPU: {cpu_model()} ({os.cpu_count()} logical CPUs); load average at the start "
                  f"{ctx.get('load_avg_start', 'unknown')}, at the end {ctx.get('load_avg_end', 'unknown')}")
+    peaks = ", ".join(f"{p} {med[f'Peak/GEMM/{p}']['gflops']:.0f} GFLOP/s" for p in ("fp32", "bf16")
+                      if f"Peak/GEMM/{p}" in med)
+    bw = med.get("Peak/ReadBandwidth", {}).get("bytes_per_s")
     lines.append(f"- {ctx.get('model', 'PaperFreeMo<float>')}; Eigen {ctx.get('eigen_version', '?')}, "
-                 f"SIMD: {ctx.get('eigen_simd', '?')}, Eigen threads {ctx.get('eigen_threads', '?')}; precision "
-                 f"fp32 (the kit has no bf16 path yet: its bf16 rows are PyTorch's alone)")
+                 f"SIMD: {ctx.get('eigen_simd', '?')}, Eigen threads {ctx.get('eigen_threads', '?')}; bf16: "
+                 f"{ctx.get('bf16', '?')}; peaks of this run (1024³ product): {peaks or 'not measured'}; read "
+                 f"bandwidth {f'{bw / 1e9:.1f} GB/s' if bw else 'not measured'}")
     if peer:
         r = peer.get("reps", {})
         lines.append(f"- PyTorch peer: torch {peer.get('torch')}, {describe(peer.get('blas_report'))}; mapped "
@@ -121,35 +158,56 @@ def table(cpp, peer, quick):
         lines.append("- PyTorch peer: not run")
     reps = sorted({v["repetitions"] for v in med.values()})
     lines.append(f"- C++: medians of {'/'.join(map(str, reps))} repetitions; CPU time per call on both sides "
-                 f"(wall time in the JSON files)")
+                 f"(wall time in the JSON files; the TrainerStep cases are wall time)")
     lines.append("")
-    lines.append("| case | ours (ms) | PyTorch (ms) | ratio | GFLOP/s | RTF | PyTorch calls | target | |")
-    lines.append("|---|---:|---:|---:|---:|---:|---:|---:|---|")
+    lines.append("| case | ours (ms) | PyTorch (ms) | ratio | GFLOP/s | roofline (ms) | × roofline | RTF | "
+                 "PyTorch calls | target | |")
+    lines.append("|---|---:|---:|---:|---:|---:|---:|---:|---:|---|---|")
     met = missed = 0
+
+    def verdict(ok):
+        nonlocal met, missed
+        if ok is None:
+            return "not measured"
+        met += ok
+        missed += not ok
+        return "met" if ok else "**missed**"
+
     names = list(med) + [n for n in peer_cases if n not in med]
     for name in names:
         v = med.get(name)
         p = peer_cases.get(name)
-        pt = p.get("median_s") if p else None
-        ours = v["time_s"] if v else None
-        ratio = pt / ours if pt and ours else None
-        target = targets.get(name)
-        if target is None:
-            verdict = ""
-        elif ratio is None:
-            verdict = "not measured"
-        elif ratio >= target:
-            verdict = "met"
-            met += 1
-        else:
-            verdict = "**missed**"
-            missed += 1
+        pt = p.get("median_s") if p and "error" not in p else None
         peer_cell = f"fails: {p['error']}" if p and "error" in p else fmt_ms(pt)
-        ours_cell = fmt_ms(ours) if v else "no bf16 path" if name.endswith("/bf16") else "n/a"
+        if name.startswith("TrainStep/") and name.endswith("/bf16") and pt is None:
+            # PyTorch's best working precision for training: fp32 when its bf16 autocast cannot train.
+            fp = peer_cases.get(name[: -len("bf16")] + "fp32")
+            if fp and "error" not in fp:
+                pt = fp.get("median_s")
+                peer_cell = f"{fmt_ms(pt)} (fp32: bf16 fails)"
+        ours = (v["wall_s"] if name.startswith("TrainerStep/") else v["time_s"]) if v else None
+        ratio = pt / ours if pt and ours else None
+        roof = roofline_s(name, v, med)
+        over = ours / roof if ours and roof else None
+        goals, verdicts = [], []
+        if name in targets:
+            goals.append(f"≥{targets[name]:g}× PyTorch")
+            verdicts.append(verdict(None if ratio is None else ratio >= targets[name]))
+        if name in ROOFLINE_TARGETS:
+            goals.append(f"≤{ROOFLINE_TARGETS[name]:g}× roofline")
+            verdicts.append(verdict(None if over is None else over <= ROOFLINE_TARGETS[name]))
+        if name.startswith("TrainerStep/") and name.endswith("/threads:2"):
+            one = med.get(name[: -len("2")] + "1")
+            speedup = one["wall_s"] / ours if one and ours else None
+            goals.append(f"≥{THREAD_TARGET:g}× threads:1")
+            verdicts.append(verdict(None if speedup is None else speedup >= THREAD_TARGET) +
+                            (f" ({speedup:.2f}×)" if speedup else ""))
+        ours_cell = fmt_ms(ours) if v else "n/a"
         gflops = f"{v['gflops']:.1f}" if v else ""
         rtf = f"{v['rtf']:.1f}" if v and v.get("rtf") else ""
         lines.append(f"| {name} | {ours_cell} | {peer_cell} | {f'{ratio:.2f}×' if ratio else 'n/a'} | {gflops} | "
-                     f"{rtf} | {p.get('count', '') if p else ''} | {f'≥{target:g}×' if target else ''} | {verdict} |")
+                     f"{fmt_ms(roof) if roof else ''} | {f'{over:.2f}' if over else ''} | {rtf} | "
+                     f"{p.get('count', '') if p else ''} | {'; '.join(goals)} | {'; '.join(verdicts)} |")
     lines.append("")
     lines.append(f"targets met: {met}, missed: {missed}")
     return "\n".join(lines) + "\n"

@@ -43,7 +43,7 @@ namespace freemo::cli {
 namespace generate_cli {
 
 struct Settings {
-  std::string input, textgrid, switch_spec, initial, model, output;
+  std::string input, textgrid, switch_spec, initial, model, output, precision = "fp32";
   std::size_t samples = 64;
   std::uint64_t seed = 0;
   bool smooth_seams = false;  ///< the official visualisation's seam smoothing (model/seam_smoothing.hpp)
@@ -101,7 +101,8 @@ int run(const Settings& s, const io::Checkpoint& ckpt, const std::string& model_
   const Tensor<float> initial =
       s.initial.empty() ? card.mean_pose_chunk() : initial_pose(s.initial, card.frames_per_chunk, Net::pose_dim);
 
-  const model::GenerateOptions gopt = model::generate_options(card, s.samples, s.seed);
+  model::GenerateOptions gopt = model::generate_options(card, s.samples, s.seed);
+  gopt.precision = nn::parse_precision(s.precision);
   const std::size_t rows = audio::feature_frames_per_motion_frame(fopt, card.fps);
   Tensor<float> motion =
       model::generate(params.net(), params.weights(), card.stats, features, rows, codes, initial, gopt);
@@ -131,6 +132,9 @@ inline Command add_generate(CLI::App& app) {
                   "of the chunks by onset count), manual:0101..., bernoulli:P");
   cmd->add_option("--initial", s->initial, "Initial pose .npy in localised units (default: the training mean pose)");
   cmd->add_option("--samples", s->samples, "Sequences to generate (official 64)")->check(whole_number(1));
+  cmd->add_option("--precision", s->precision,
+                  "Matrix products in fp32 or bf16 (bfloat16 operands, float sums; needs AVX512_BF16)")
+      ->check(CLI::IsMember({"fp32", "bf16"}));
   cmd->add_option("--seed", s->seed, "Seed of the generation: the latent draws (and bernoulli:P's codes)")
       ->check(whole_number());
   cmd->add_option("--model", s->model,

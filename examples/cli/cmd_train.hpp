@@ -31,7 +31,7 @@ namespace freemo::cli {
 namespace train_cli {
 
 struct Settings {
-  std::string manifest, preset = "small", output, log, losses = "paper", speaker;
+  std::string manifest, preset = "small", output, log, losses = "paper", speaker, precision = "fp32";
   std::uint64_t steps = 50000, seed = 1, validate_every = 500, checkpoint_every = 1000;
   // shards: a fixed default (not one from the core count), so the default result is the same on every machine; 1 is
   // what the former default, half the threads rounded up, gave on one or two cores (the bundled model's run).
@@ -66,6 +66,7 @@ inline std::map<std::string, std::string> run_metadata(const Settings& s, std::s
   if (s.mask_missing) m["train.mask_missing"] = "1";
   if (s.label_scale > 0) m["train.label_scale"] = num(s.label_scale);
   if (s.anneal_decay >= 0) m["train.anneal_decay"] = num(s.anneal_decay);
+  if (s.precision != "fp32") m["train.precision"] = s.precision;
   return m;
 }
 
@@ -116,6 +117,12 @@ inline void adopt_run_options(Settings& s, const std::map<std::string, std::stri
   };
   number("train.label_scale", "--label-scale", s.label_scale);
   number("train.anneal_decay", "--anneal-decay", s.anneal_decay);
+  // The product precision (recorded for bf16 runs only: absent, fp32).
+  const auto stored_precision = meta.count("train.precision") ? meta.at("train.precision") : std::string("fp32");
+  if (s.cmd->count("--precision") && s.precision != stored_precision)
+    throw value_error("--resume: --precision differs from the run in '" + path + "' (" + stored_precision +
+                      "); leave it out to continue that run");
+  s.precision = stored_precision;
   if (!meta.count("train.anneal_decay") && s.cmd->count("--anneal-decay"))
     throw value_error("--resume: --anneal-decay differs from the run in '" + path + "' (the losses' own schedule)");
   auto p = meta.find("freemo.preset");
@@ -135,6 +142,7 @@ inline model::TrainOptions train_options(const Settings& s) {
   topt.threads = s.threads;
   topt.shards = s.shards;
   topt.lr = s.lr;
+  topt.precision = nn::parse_precision(s.precision);
   if (s.losses == "head") {
     topt.loss = model::head_loss_options();
     topt.lr_step = 0;  // HEAD: no schedule
@@ -356,6 +364,9 @@ inline Command add_train(CLI::App& app) {
                   "every machine for the same shards), not on --threads")
       ->check(whole_number(1));
   cmd->add_option("--lr", s->lr, "Adam's learning rate (official 1e-4)");
+  cmd->add_option("--precision", s->precision,
+                  "Matrix products in fp32 or bf16 (bfloat16 operands, float sums and weights; needs AVX512_BF16)")
+      ->check(CLI::IsMember({"fp32", "bf16"}));
   cmd->add_option("--losses", s->losses, "Loss weights: paper (the paper-era defaults) or head (the official HEAD)");
   cmd->add_option("--stride", s->stride, "Frames between window starts (official 1)")->check(whole_number(1));
   cmd->add_option("--speaker", s->speaker, "auto_label thresholds for clips without speaker=<name>");

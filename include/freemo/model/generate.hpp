@@ -35,6 +35,8 @@
 #include "freemo/model/trained.hpp"
 #include "freemo/model/streaming_switch.hpp"
 #include "freemo/motion/normalize.hpp"
+#include "freemo/nn/bf16_gemm.hpp"
+#include "freemo/nn/precision.hpp"
 
 namespace freemo::model {
 
@@ -59,6 +61,9 @@ struct GenerateOptions {
   /// absent_points): they enter every chunk at the mean (normalised 0), as the training windows held them, and come
   /// out as NaN (missing).
   std::vector<std::size_t> absent_points;
+  /// The precision of the layers' matrix products (nn/precision.hpp): a model trained in either precision runs in
+  /// either.
+  nn::Precision precision = nn::Precision::fp32;
 };
 
 /// The options a trained model's card fixes (frame rate, chunk length, z = 0 for a model trained without its VAE),
@@ -137,6 +142,7 @@ class Generator {
             const GenerateOptions& options = {})
       : net_(&net), w_(w), stats_(&stats), opt_(options), rng_(options.seed) {
     check_sample_count(opt_.samples, "generate: samples");
+    nn::require_precision(opt_.precision);
     if (opt_.frames_per_chunk == 0 || opt_.frames_per_chunk > 100000)
       throw value_error("generate: frames_per_chunk must be 1 to 100000, not " +
                         std::to_string(opt_.frames_per_chunk));
@@ -161,6 +167,8 @@ class Generator {
 
   [[nodiscard]] std::size_t chunks_done() const { return done_; }
   [[nodiscard]] const GenerateOptions& options() const { return opt_; }
+  /// Weights held converted to bf16 (a bf16 generation converts each one at its first use; 0 in fp32).
+  [[nodiscard]] std::size_t converted_weights() const { return weights_bf16_.size(); }
 
   /// The next chunk from its audio, (samples, C, A) as the rhythm generator takes it (used in zero mode only), and
   /// its switch code; returns (samples, T, D) in localised units.
@@ -168,6 +176,8 @@ class Generator {
     if (code != 0 && code != 1) throw value_error("generate: switch code " + std::to_string(code) + " (not 0 or 1)");
     const Mode mode = code ? Mode::trans : Mode::zero;
     Tensor<T> motion;
+    const nn::ProductPrecision precision(opt_.precision);
+    const nn::detail::bf16::UseWeightCache cached(opt_.precision == nn::Precision::bf16 ? &weights_bf16_ : nullptr);
     net_->predict(w_, mode, prev_, audio, opt_.frames_per_chunk, rng_, motion, ws_, opt_.latent);
     prev_ = motion;
     hold_absent_at_mean(prev_);
@@ -202,6 +212,7 @@ class Generator {
   Rng rng_;
   Tensor<T> prev_;
   typename Net::Workspace ws_;
+  nn::detail::bf16::WeightCache weights_bf16_;  ///< bf16: each weight converted once, at its first chunk
   std::size_t done_ = 0;
 };
 

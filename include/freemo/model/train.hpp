@@ -37,6 +37,7 @@
 #include "freemo/io/checkpoint.hpp"
 #include "freemo/model/freemo.hpp"
 #include "freemo/motion/dataset.hpp"
+#include "freemo/nn/precision.hpp"
 #include "freemo/optim/adam.hpp"
 #include "freemo/optim/policy.hpp"
 #include "freemo/optim/clip.hpp"
@@ -64,6 +65,9 @@ struct TrainOptions {
   std::size_t validation_batches = 4;  ///< batches of each mode in a validation pass (fixed, seeded)
   bool dropout = true;             ///< false: the layers run in evaluation mode during training (no Dropout masks)
   bool latent = true;              ///< false: the model with its VAE removed, a deterministic regression (Window::latent)
+  /// The precision of the layers' matrix products (nn/precision.hpp); parameters, gradients and the optimiser's
+  /// state stay in the model's scalar type either way (fp32 master weights under bf16).
+  nn::Precision precision = nn::Precision::fp32;
 
   void validate() const {
     if (batch == 0) throw value_error("TrainOptions: batch must be positive");
@@ -72,6 +76,7 @@ struct TrainOptions {
     if (!(clip_norm >= 0)) throw value_error("TrainOptions: clip_norm must be >= 0");
     if (lr_step < 0) throw value_error("TrainOptions: lr_step must be >= 0");
     if (!(lr_gamma > 0) || !std::isfinite(lr_gamma)) throw value_error("TrainOptions: lr_gamma must be positive");
+    nn::require_precision(precision);
     loss.validate();
   }
   [[nodiscard]] std::size_t shard_count() const {
@@ -128,7 +133,8 @@ Tensor<T> concat(const std::vector<Part>& parts, Member member, std::size_t coun
   return out;
 }
 
-/// Runs f(i) for i in [0, n) on up to `threads` threads (the caller's included); rethrows the first exception.
+/// Runs f(i) for i in [0, n) on up to `threads` threads (the caller's included); rethrows the first exception. The
+/// workers run in the caller's product precision.
 template <class F>
 void parallel_for(std::size_t n, std::size_t threads, F&& f) {
   const std::size_t workers = std::min(threads, n);
@@ -139,7 +145,9 @@ void parallel_for(std::size_t n, std::size_t threads, F&& f) {
   std::atomic<std::size_t> next{0};
   std::exception_ptr failure;
   std::mutex failure_mutex;
+  const nn::Precision precision = nn::product_precision();
   auto work = [&] {
+    const nn::ProductPrecision same_precision(precision);
     for (std::size_t i; (i = next.fetch_add(1)) < n;) {
       try {
         f(i);
@@ -422,6 +430,7 @@ class Trainer {
   /// batch, and, when `backward`, the backward of every shard in parallel. Returns {trans, zero} terms.
   std::pair<LossTerms, LossTerms> run_both(const motion::Batch<T>& trans, const motion::Batch<T>& zero,
                                            std::uint64_t k, std::uint64_t loss_step, bool backward) {
+    const nn::ProductPrecision precision(opt_.precision);
     prepare(Mode::trans, trans, k);
     prepare(Mode::zero, zero, k);
     const Net& net = model_.net();

@@ -14,6 +14,7 @@
 #include "freemo/nn/init.hpp"
 #include "freemo/nn/layer.hpp"
 #include "freemo/nn/pad.hpp"
+#include "freemo/nn/products.hpp"
 
 namespace freemo::nn {
 
@@ -78,7 +79,9 @@ struct Conv1d {
     if (B != 1) ws.out.resize(Out * N);
     T* r = B == 1 ? y.data() : ws.out.data();  // one batch item: the product already has y's layout
     auto R = matrix_at(r, Out, N);
-    R.noalias() = matrix_at(w.params + weight_offset, Out, In * K) * matrix_at(ws.cols.data(), In * K, N);
+    detail::product<detail::Op::none, detail::Op::none>(R, matrix_at(w.params + weight_offset, Out, In * K),
+                                                        matrix_at(ws.cols.data(), In * K, N), false,
+                                                        detail::WeightOperand::a);
 
     const T* bias = Bias ? w.params + bias_offset : nullptr;
     for (std::size_t b = 0; b < B; ++b)
@@ -113,13 +116,15 @@ struct Conv1d {
       g = ws.out.data();
     }
     const auto G = matrix_at(g, Out, N);
-    matrix_at(grads + weight_offset, Out, In * K).noalias() += G * matrix_at(ws.cols.data(), In * K, N).transpose();
+    detail::product<detail::Op::none, detail::Op::transpose>(matrix_at(grads + weight_offset, Out, In * K), G,
+                                                             matrix_at(ws.cols.data(), In * K, N), true);
     if constexpr (Bias) vector_at(grads + bias_offset, Out) += G.rowwise().sum();
     if (!gx) return;
 
     ws.gcols.resize(In * K * N);
-    matrix_at(ws.gcols.data(), In * K, N).noalias() =
-        matrix_at(w.params + weight_offset, Out, In * K).transpose() * G;
+    detail::product<detail::Op::transpose, detail::Op::none>(matrix_at(ws.gcols.data(), In * K, N),
+                                                             matrix_at(w.params + weight_offset, Out, In * K), G, false,
+                                                             detail::WeightOperand::a);
     ensure_shape_like(*gx, x);
     col2im(ws.gcols.data(), B, L, Lo, gx->data());
   }

@@ -39,8 +39,8 @@ struct GRU {
     Tensor<T> d_ih;       ///< (T*B, 3H) backward: gradient w.r.t. W_ih x + b_ih
     Tensor<T> d_hh;       ///< (T*B, 3H) backward: gradient w.r.t. W_hh h + b_hh
     Tensor<T> dh;         ///< (B, H) backward: running gradient w.r.t. h_t
-    detail::PackedWeight<T> whh_rz;  ///< rows r, z of W_hh packed for the forward steps; all of W_hh for backward's
-    detail::PackedWeight<T> whh_n;   ///< rows n of W_hh packed for the forward steps
+    detail::StepWeight<T> whh_rz;  ///< rows r, z of W_hh packed for the forward steps; all of W_hh for backward's
+    detail::StepWeight<T> whh_n;   ///< rows n of W_hh packed for the forward steps
   };
 
   static std::string type_name() { return "GRU<" + std::to_string(In) + "," + std::to_string(H) + ">"; }
@@ -82,9 +82,9 @@ struct GRU {
     const auto Whh_rz = Whh.topRows(2 * nH);
     const auto Whh_n = Whh.bottomRows(nH);
     const auto bhn = detail::ConstArrayMap<T>(p + core::bias_hh_offset + 2 * H, nH);
-    detail::PackedWeight<T>* packed_rz = nullptr;
-    detail::PackedWeight<T>* packed_n = nullptr;
-    if (detail::pack_step_weight(batch, steps - (ws.zero_h0 && steps ? 1 : 0))) {
+    detail::StepWeight<T>* packed_rz = nullptr;
+    detail::StepWeight<T>* packed_n = nullptr;
+    if (detail::pack_step_weight<T>(batch, steps - (ws.zero_h0 && steps ? 1 : 0))) {
       ws.whh_rz.pack_rows(Whh_rz.data(), 2 * nH, nH, B);
       ws.whh_n.pack_rows(Whh_n.data(), nH, nH, B);
       packed_rz = &ws.whh_rz;
@@ -157,8 +157,8 @@ struct GRU {
     auto DI = as_matrix(ws.d_ih);
     auto DHH = as_matrix(ws.d_hh);
     const auto Whh = core::weight_hh(p);
-    detail::PackedWeight<T>* packed = nullptr;
-    if (detail::pack_step_weight(batch, steps ? steps - 1 + (grad_initial ? 1 : 0) : 0)) {
+    detail::StepWeight<T>* packed = nullptr;
+    if (detail::pack_step_weight<T>(batch, steps ? steps - 1 + (grad_initial ? 1 : 0) : 0)) {
       ws.whh_rz.pack_cols(Whh.data(), 3 * static_cast<Eigen::Index>(H), static_cast<Eigen::Index>(H), B);
       packed = &ws.whh_rz;
     }

@@ -6,6 +6,7 @@
 
 #include "freemo/nn/init.hpp"
 #include "freemo/nn/layer.hpp"
+#include "freemo/nn/products.hpp"
 
 namespace freemo::nn {
 
@@ -42,7 +43,7 @@ struct Linear {
     auto X = as_matrix(x);
     auto Y = as_matrix(y);
     const auto W = matrix_at(w.params + weight_offset, Out, In);
-    Y.noalias() = X * W.transpose();
+    detail::product<detail::Op::none, detail::Op::transpose>(Y, X, W, false, detail::WeightOperand::b);
     if constexpr (Bias) Y.rowwise() += vector_at(w.params + bias_offset, Out).transpose();
   }
 
@@ -53,15 +54,17 @@ struct Linear {
     auto GY = as_matrix(gy);
     auto GW = matrix_at(grads + weight_offset, Out, In);
     if (X.rows() == 1) {
-      // One row: a rank-1 update, row by row. Eigen's GEMM with inner size 1 takes almost twice as long.
+      // One row: a rank-1 update, row by row. Eigen's GEMM with inner size 1 takes almost twice as long. (It is
+      // float in the bf16 precision too: an outer product has no sums for bf16 operands to speed up.)
       for (Eigen::Index o = 0; o < GW.rows(); ++o) GW.row(o) += GY(0, o) * X.row(0);
     } else {
-      GW.noalias() += GY.transpose() * X;
+      detail::product<detail::Op::transpose, detail::Op::none>(GW, GY, X, true);
     }
     if constexpr (Bias) vector_at(grads + bias_offset, Out) += GY.colwise().sum().transpose();
     if (gx) {
       ensure_shape_like(*gx, x);
-      as_matrix(*gx).noalias() = GY * matrix_at(w.params + weight_offset, Out, In);
+      detail::product<detail::Op::none, detail::Op::none>(as_matrix(*gx), GY, matrix_at(w.params + weight_offset, Out, In),
+                                                          false, detail::WeightOperand::b);
     }
   }
 };

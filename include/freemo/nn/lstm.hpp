@@ -40,7 +40,7 @@ struct LSTM {
     Tensor<T> dgates;     ///< (T*B, 4H) backward: gradient w.r.t. the gate pre-activations
     Tensor<T> dh, dc;     ///< (B, H) backward: running gradients w.r.t. h_t and c_t
     Tensor<T> dsum;       ///< (B, 4H) backward_repeated: dgates summed over the steps
-    detail::PackedWeight<T> whh;  ///< W_hh packed for the step products (forward: h W_hh^T, backward: dG W_hh)
+    detail::StepWeight<T> whh;  ///< W_hh packed for the step products (forward: h W_hh^T, backward: dG W_hh)
   };
 
   static std::string type_name() { return "LSTM<" + std::to_string(In) + "," + std::to_string(H) + ">"; }
@@ -165,8 +165,8 @@ struct LSTM {
     auto Y = as_matrix(y);
     auto TC = as_matrix(ws.tanh_cell);
     const auto Whh = core::weight_hh(p);
-    detail::PackedWeight<T>* packed = nullptr;
-    if (detail::pack_step_weight(batch, steps - (ws.zero_h0 && steps ? 1 : 0))) {
+    detail::StepWeight<T>* packed = nullptr;
+    if (detail::pack_step_weight<T>(batch, steps - (ws.zero_h0 && steps ? 1 : 0))) {
       ws.whh.pack_rows(Whh.data(), 4 * nH, nH, B);
       packed = &ws.whh;
     }
@@ -230,8 +230,8 @@ struct LSTM {
     const auto GY = as_matrix(gy);
     auto D = as_matrix(ws.dgates);
     const auto Whh = core::weight_hh(p);
-    detail::PackedWeight<T>* packed = nullptr;
-    if (detail::pack_step_weight(batch, steps ? steps - 1 + (grad_initial ? 1 : 0) : 0)) {
+    detail::StepWeight<T>* packed = nullptr;
+    if (detail::pack_step_weight<T>(batch, steps ? steps - 1 + (grad_initial ? 1 : 0) : 0)) {
       ws.whh.pack_cols(Whh.data(), 4 * static_cast<Eigen::Index>(H), static_cast<Eigen::Index>(H), B);
       packed = &ws.whh;
     }

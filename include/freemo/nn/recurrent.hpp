@@ -21,7 +21,7 @@
 #include "freemo/core/tensor.hpp"
 #include "freemo/nn/init.hpp"
 #include "freemo/nn/layer.hpp"
-#include "freemo/nn/packed_gemm.hpp"
+#include "freemo/nn/products.hpp"
 
 namespace freemo::nn {
 
@@ -86,9 +86,9 @@ void times(Out&& out, const In& in, const W& w, bool accumulate) {
 }
 
 /// One step product out (B, N) += in (B, K) * W^T with W (N, K) row-major: through `packed` (W packed by
-/// PackedWeight::pack_rows) when it is not null, else Eigen's product (which re-packs W on every call).
+/// StepWeight::pack_rows) when it is not null, else Eigen's product (which re-packs W on every call).
 template <class Out, class In, class W, class T>
-void step_times_transposed(Out&& out, const In& in, const W& w, PackedWeight<T>* packed) {
+void step_times_transposed(Out&& out, const In& in, const W& w, StepWeight<T>* packed) {
   if (packed)
     packed->multiply_add(in.data(), in.outerStride(), in.rows(), out.data(), out.outerStride());
   else
@@ -96,18 +96,22 @@ void step_times_transposed(Out&& out, const In& in, const W& w, PackedWeight<T>*
 }
 
 /// One step product out (B, K) += in (B, N) * W with W (N, K) row-major: through `packed` (W packed by
-/// PackedWeight::pack_cols) when it is not null, else Eigen's product.
+/// StepWeight::pack_cols) when it is not null, else Eigen's product.
 template <class Out, class In, class W, class T>
-void step_times(Out&& out, const In& in, const W& w, PackedWeight<T>* packed) {
+void step_times(Out&& out, const In& in, const W& w, StepWeight<T>* packed) {
   if (packed)
     packed->multiply_add(in.data(), in.outerStride(), in.rows(), out.data(), out.outerStride());
   else
     times(out, in, w, true);
 }
 
-/// Whether a time loop of `products` (B, .) x W products packs W once (PackedWeight) instead of leaving each product
-/// to Eigen: at batch 1 a step is a matrix-vector product (no packing to save), and one product saves nothing.
-inline bool pack_step_weight(std::size_t batch, std::size_t products) { return batch > 1 && products > 1; }
+/// Whether a time loop of `products` (B, .) x W products packs W once (StepWeight) instead of leaving each product
+/// to Eigen: at batch 1 a step is a matrix-vector product (no packing to save), and one product saves nothing. In
+/// bf16 the weight is always converted once, as every product must see it in bf16.
+template <class T>
+bool pack_step_weight(std::size_t batch, std::size_t products) {
+  return products > 0 && (bf16_products<T>() || (batch > 1 && products > 1));
+}
 
 /// The parameter block of one recurrent layer with G gates: offsets, names, initialisation and the checks and dense
 /// products LSTM and GRU have in common. `who` is the layer's type name for error messages.
@@ -176,7 +180,7 @@ struct RecurrentCore {
     A.row(0) = bih.transpose();
     A.row(0).head(nf) += bhh.head(nf).transpose();
     for (Eigen::Index r = 1; r < A.rows(); ++r) A.row(r) = A.row(0);
-    A.noalias() += X * weight_ih(p).transpose();
+    product<Op::none, Op::transpose>(A, X, weight_ih(p), true, WeightOperand::b);
   }
 
   /// After the time loop: parameter gradients (accumulated) and the input gradient (written when gx is not null).
@@ -189,15 +193,15 @@ struct RecurrentCore {
     const auto DH = as_matrix(d_hh);
     const auto rows = DI.rows();
     const auto batch = static_cast<Eigen::Index>(x.shape()[1]);
-    matrix_at(grads + weight_ih_offset, gate_width, In).noalias() += DI.transpose() * X;
+    product<Op::transpose, Op::none>(matrix_at(grads + weight_ih_offset, gate_width, In), DI, X, true);
     auto gWhh = matrix_at(grads + weight_hh_offset, gate_width, H);
     if (rows > batch) {
       // sum over t >= 1 of d_hh[t]^T h_t-1: one GEMM over the stacked hidden states h_1 .. h_T-1.
       const auto Y = as_matrix(y);
-      gWhh.noalias() += DH.bottomRows(rows - batch).transpose() * Y.topRows(rows - batch);
+      product<Op::transpose, Op::none>(gWhh, DH.bottomRows(rows - batch), Y.topRows(rows - batch), true);
     }
     if (h0 && rows > 0)
-      gWhh.noalias() += DH.topRows(batch).transpose() * matrix_at(h0, static_cast<std::size_t>(batch), H);
+      product<Op::transpose, Op::none>(gWhh, DH.topRows(batch), matrix_at(h0, static_cast<std::size_t>(batch), H), true);
     auto gbih = vector_at(grads + bias_ih_offset, gate_width);
     auto gbhh = vector_at(grads + bias_hh_offset, gate_width);
     for (Eigen::Index r = 0; r < rows; ++r) {  // row sums, streaming through the row-major matrices
@@ -206,7 +210,7 @@ struct RecurrentCore {
     }
     if (gx) {
       ensure_dims(*gx, std::array<std::size_t, 3>{x.shape()[0], x.shape()[1], In});
-      as_matrix(*gx).noalias() = DI * weight_ih(p);
+      product<Op::none, Op::none>(as_matrix(*gx), DI, weight_ih(p), false, WeightOperand::b);
     }
   }
 
@@ -224,14 +228,14 @@ struct RecurrentCore {
     else DS.setZero();
     for (Eigen::Index r0 = batch; r0 < rows; r0 += batch) DS += D.middleRows(r0, batch);
     const auto X = as_matrix(x);
-    matrix_at(grads + weight_ih_offset, gate_width, In).noalias() += DS.transpose() * X;
+    product<Op::transpose, Op::none>(matrix_at(grads + weight_ih_offset, gate_width, In), DS, X, true);
     auto gWhh = matrix_at(grads + weight_hh_offset, gate_width, H);
     if (rows > batch) {
       const auto Y = as_matrix(y);
-      gWhh.noalias() += D.bottomRows(rows - batch).transpose() * Y.topRows(rows - batch);
+      product<Op::transpose, Op::none>(gWhh, D.bottomRows(rows - batch), Y.topRows(rows - batch), true);
     }
     if (h0 && rows > 0)
-      gWhh.noalias() += D.topRows(batch).transpose() * matrix_at(h0, static_cast<std::size_t>(batch), H);
+      product<Op::transpose, Op::none>(gWhh, D.topRows(batch), matrix_at(h0, static_cast<std::size_t>(batch), H), true);
     auto gbih = vector_at(grads + bias_ih_offset, gate_width);
     auto gbhh = vector_at(grads + bias_hh_offset, gate_width);
     for (Eigen::Index r = 0; r < batch; ++r) {
@@ -240,7 +244,7 @@ struct RecurrentCore {
     }
     if (gx) {
       ensure_dims(*gx, std::array<std::size_t, 2>{x.shape()[0], In});
-      as_matrix(*gx).noalias() = DS * weight_ih(p);
+      product<Op::none, Op::none>(as_matrix(*gx), DS, weight_ih(p), false, WeightOperand::b);
     }
   }
 };

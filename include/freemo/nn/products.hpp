@@ -1,0 +1,93 @@
+// The matrix products of the built-in layers, in the calling thread's product precision (precision.hpp):
+//   product<OpA, OpB>(C, A, B, accumulate):  C (+)= op(A) op(B)
+// for row-major Eigen matrices or blocks of them (a unit inner stride). In fp32, or for a double model, it is exactly
+// the Eigen expression `C.noalias() (+)= A * B` with the transposes, so results are what they were before the
+// precision existed; in bf16 the operands are rounded to bfloat16 and the sums kept in float (bf16_gemm.hpp).
+#pragma once
+
+#include <cstddef>
+#include <type_traits>
+
+#include "freemo/nn/bf16_gemm.hpp"
+#include "freemo/nn/packed_gemm.hpp"
+#include "freemo/nn/precision.hpp"
+
+namespace freemo::nn::detail {
+
+enum class Op { none, transpose };
+
+/// Whether products of scalar type T run in bf16 on this thread now.
+template <class T>
+bool bf16_products() {
+  if constexpr (std::is_same_v<T, float>)
+    return product_precision() == Precision::bf16;
+  else
+    return false;
+}
+
+using bf16::WeightOperand;
+
+/// C (+)= op(A) op(B); `accumulate` adds to C, else C is overwritten. C must not alias A or B. `weight` names the
+/// operand that is the layer's weight (in bf16, a Generator's weight cache converts it once for all calls).
+template <Op OpA, Op OpB, class CM, class AM, class BM>
+void product(CM&& C, const AM& A, const BM& B, bool accumulate,
+             [[maybe_unused]] WeightOperand weight = WeightOperand::none) {
+  using T = typename std::remove_cvref_t<CM>::Scalar;
+  if constexpr (std::is_same_v<T, float>) {
+    if (bf16_products<T>()) {
+      const auto k = static_cast<std::size_t>(OpA == Op::none ? A.cols() : A.rows());
+      bf16::gemm(static_cast<std::size_t>(C.rows()), static_cast<std::size_t>(C.cols()), k, A.data(),
+                 static_cast<std::size_t>(A.outerStride()), OpA == Op::transpose, B.data(),
+                 static_cast<std::size_t>(B.outerStride()), OpB == Op::transpose, C.data(),
+                 static_cast<std::size_t>(C.outerStride()), accumulate, weight);
+      return;
+    }
+  }
+  const auto run = [&](const auto& a, const auto& b) {
+    if (accumulate)
+      C.noalias() += a * b;
+    else
+      C.noalias() = a * b;
+  };
+  if constexpr (OpA == Op::none && OpB == Op::none)
+    run(A, B);
+  else if constexpr (OpA == Op::none)
+    run(A, B.transpose());
+  else if constexpr (OpB == Op::none)
+    run(A.transpose(), B);
+  else
+    run(A.transpose(), B.transpose());
+}
+
+/// A weight multiplied by many small left-hand sides in a time loop, packed once per call in the precision of the
+/// call: Eigen's panel format (PackedWeight) for fp32 or double, the bf16 layout (Bf16Weight) for bf16.
+template <class T>
+struct StepWeight {
+  PackedWeight<T> fp;
+  bf16::Bf16Weight half;
+  bool use_half = false;
+
+  /// For products out (B, M) += in (B, D) W^T, W (M, D) row-major.
+  void pack_rows(const T* w, Eigen::Index m, Eigen::Index d, Eigen::Index batch) {
+    use_half = bf16_products<T>();
+    if constexpr (std::is_same_v<T, float>)
+      if (use_half) return half.pack_rows(w, static_cast<std::size_t>(m), static_cast<std::size_t>(d));
+    fp.pack_rows(w, m, d, batch);
+  }
+  /// For products out (B, M) += in (B, D) W, W (D, M) row-major.
+  void pack_cols(const T* w, Eigen::Index d, Eigen::Index m, Eigen::Index batch) {
+    use_half = bf16_products<T>();
+    if constexpr (std::is_same_v<T, float>)
+      if (use_half) return half.pack_cols(w, static_cast<std::size_t>(d), static_cast<std::size_t>(m));
+    fp.pack_cols(w, d, m, batch);
+  }
+  void multiply_add(const T* in, Eigen::Index in_stride, Eigen::Index batch, T* out, Eigen::Index out_stride) {
+    if constexpr (std::is_same_v<T, float>)
+      if (use_half)
+        return half.multiply_add(in, static_cast<std::size_t>(in_stride), static_cast<std::size_t>(batch), out,
+                                 static_cast<std::size_t>(out_stride));
+    fp.multiply_add(in, in_stride, batch, out, out_stride);
+  }
+};
+
+}  // namespace freemo::nn::detail
