@@ -9,6 +9,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <string>
 #include <vector>
 
@@ -243,6 +244,29 @@ TEST_CASE("missing, directory, empty, garbage and truncated files give clear err
     CHECK_THROWS_AS(read_audio(tmp / "prefix.wav"), format_error);
   }
   CHECK_THROWS_AS(read_audio(fixtures / "speech_a.wav", ReadOptions{-5}), value_error);
+}
+
+TEST_CASE("read_audio_memory decodes the bytes of a file as read_audio decodes the file, with the same checks") {
+  auto bytes_of = [](const fs::path& p) {
+    std::ifstream in(p, std::ios::binary);
+    return std::string{std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+  };
+  for (const char* name : {"speech_a.wav", "speech_a.flac", "speech_a.ogg", "speech_a_stereo44k_float.wav"}) {
+    INFO(name);
+    const Audio from_file = read_audio(fixtures / name);
+    const Audio from_memory = read_audio_memory(bytes_of(fixtures / name), name);
+    CHECK(from_memory.source.path == name);
+    CHECK(from_memory.source.container == from_file.source.container);
+    CHECK(from_memory.source.frames == from_file.source.frames);
+    CHECK(from_memory.sample_rate == from_file.sample_rate);
+    CHECK(from_memory.samples == from_file.samples);
+  }
+  const std::string wav = bytes_of(fixtures / "speech_a.wav");
+  CHECK_THROWS_WITH_AS(read_audio_memory("", "clip"), "audio file 'clip' is empty (0 bytes)", format_error);
+  CHECK_THROWS_AS(read_audio_memory(wav.substr(0, 20000), "clip"), format_error);  // cut in its data chunk
+  CHECK_THROWS_AS(read_audio_memory(std::string(3000, 'x'), "clip"), format_error);
+  CHECK_THROWS_AS(read_audio_memory(wav, "clip", ReadOptions{.max_frames = 1000}), format_error);
+  CHECK_THROWS_AS(read_audio_memory(wav, "clip", ReadOptions{-5}), value_error);
 }
 
 TEST_CASE("a file too short for one feature frame: clear error when features are asked for") {

@@ -138,7 +138,7 @@ TEST_CASE("atomic writes replace the file, leave no temporary files, and keep th
   } catch (const io_error& e) {
     const std::string msg = e.what();
     CHECK(has(msg, (dir.path / "missing" / "f.bin").string()));
-    CHECK(has(msg, "No such file or directory"));
+    CHECK(has(msg, "the folder '" + (dir.path / "missing").string() + "' does not exist"));
   }
 
   // A write that fails half-way (file-size limit): the old file keeps its contents, the temporary file is gone.

@@ -139,7 +139,7 @@ TEST_CASE("TextGrid: malformed files name the file, the line and the reason") {
                        format_error);
   CHECK_THROWS_WITH_AS(
       (void)parse_textgrid("\"ooTextFile\" \"TextGrid\" 0 nan <exists> 0", "mem"),
-      doctest::Contains("expected the file's xmax (a number), found a flag <exists>"), format_error);
+      doctest::Contains("mem:1: not a valid TextGrid: the file's xmax 'nan' is not a finite number"), format_error);
   CHECK_THROWS_WITH_AS((void)parse_textgrid("\"ooTextFile\" \"TextGrid\" 0 1e999 <exists> 0", "mem"),
                        doctest::Contains("is not a number"), format_error);
   CHECK_THROWS_WITH_AS((void)parse_textgrid("\"ooTextFile\" \"TextGrid\" 0 1 <exists> -1", "mem"),

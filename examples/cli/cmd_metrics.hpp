@@ -64,6 +64,9 @@ inline Tensor<double> load_motion(const std::string& path, const char* what) {
   if (x.dimension() < 2 || x.dimension() > 3 || x.shape().back() != 108)
     throw shape_error("metrics: " + std::string(what) + " '" + path + "' has shape " + shape_string(x.shape()) +
                       ", expected (samples, frames, 108) or (frames, 108): FreeMo's 54 points, x and y interleaved");
+  if (x.size() == 0)
+    throw value_error("metrics: " + std::string(what) + " '" + path + "' holds no frames (shape " +
+                      shape_string(x.shape()) + ")");
   return x;
 }
 
@@ -78,6 +81,10 @@ struct MotionInput {
 /// value left must be finite (value_error naming the file otherwise). Returns the cleared points' names.
 inline std::vector<std::string> clear_missing(std::initializer_list<MotionInput> inputs) {
   std::vector<std::size_t> missing;
+  for (const MotionInput& x : inputs)
+    if (eval::missing_points(*x.values).size() == motion::freemo54().size())
+      throw value_error("metrics: every point of the " + x.name + " is missing (NaN in every frame): nothing to "
+                        "measure");
   for (const MotionInput& x : inputs)
     for (std::size_t p : eval::missing_points(*x.values))
       if (std::find(missing.begin(), missing.end(), p) == missing.end()) missing.push_back(p);
@@ -99,11 +106,17 @@ inline double spread(const Tensor<double>& x) {
   return std::sqrt(s / double(x.size()));
 }
 
-inline void check_units(const Tensor<double>& a, const char* an, const Tensor<double>& b, const char* bn) {
+/// Refuses inputs `a` and `b` (named as "prediction 'P.npy'") whose spreads differ by more than 10x.
+inline void check_units(const Tensor<double>& a, const std::string& an, const Tensor<double>& b,
+                        const std::string& bn) {
   const double sa = spread(a), sb = spread(b);
+  if (sa == 0 || sb == 0)
+    throw value_error("metrics: the " + (sa == 0 ? an : bn) + " holds the same value everywhere (spread 0), so its "
+                      "units cannot be compared with the " + (sa == 0 ? bn : an) + "'s; pass --no-unit-check to "
+                      "evaluate it anyway");
   const double r = sa / sb;
   if (!(r >= 0.1 && r <= 10))
-    throw value_error(std::string("metrics: the ") + an + " spreads over " + std::to_string(sa) + ", the " + bn +
+    throw value_error("metrics: the " + an + " spreads over " + std::to_string(sa) + ", the " + bn +
                       " over " + std::to_string(sb) + " (ratio " + std::to_string(r) +
                       "): they look like different units (normalised against localised?); give both in the same "
                       "units, or pass --no-unit-check");
@@ -188,8 +201,8 @@ inline Motions load_motions(const Settings& s, const std::optional<Tensor<double
   if (!missing.empty()) r.out["missing_points"] = missing;
   Motions m{eval::as_samples("metrics", "prediction", pred_file), std::move(gt)};
   if (!s.no_unit_check) {
-    check_units(m.pred, "prediction", m.gt, "ground truth");
-    if (real) check_units(*real, "real motion", m.gt, "ground truth");
+    check_units(m.pred, "prediction '" + s.pred + "'", m.gt, "ground truth '" + s.gt + "'");
+    if (real) check_units(*real, "real motion '" + s.real + "'", m.gt, "ground truth '" + s.gt + "'");
   }
   r.out["samples"] = m.pred.shape()[0];
   r.out["frames"] = m.pred.shape()[1];

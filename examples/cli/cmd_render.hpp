@@ -14,6 +14,7 @@
 #include <unistd.h>
 
 #include "cli/command.hpp"
+#include "freemo/audio/audio_file.hpp"
 #include "freemo/core/error.hpp"
 #include "freemo/core/progress.hpp"
 #include "freemo/motion/motion_file.hpp"
@@ -63,6 +64,14 @@ inline std::string checked_output(const RenderSettings& s) {
   return ext;
 }
 
+/// value_error naming `path` when one of its motions has no frames (nothing to draw).
+inline void require_frames(const std::string& path, const motion::MotionSet<float>& set) {
+  for (std::size_t k = 0; k < set.size(); ++k)
+    if (set[k].frames() == 0)
+      throw value_error("render: '" + path + "' holds no frames" +
+                        (set.size() > 1 ? " in motion " + std::to_string(k) : std::string()) + ": nothing to draw");
+}
+
 /// The chosen samples of the motion (by default: a page all of them, a video the first up to 4), each beside the
 /// matching motion of --compare.
 inline render::Selection selected_panels(const RenderSettings& s, bool video) {
@@ -72,6 +81,8 @@ inline render::Selection selected_panels(const RenderSettings& s, bool video) {
   const auto motions = motion::load_motions<float>(s.input, load);
   motion::MotionSet<float> compare;
   if (!s.compare.empty()) compare = motion::load_motions<float>(s.compare, load);
+  require_frames(s.input, motions);
+  require_frames(s.compare, compare);
   std::vector<std::size_t> picked;
   if (s.samples.empty() && video)
     picked = render::parse_sample_list(std::string(), std::min<std::size_t>(motions.size(), 4));
@@ -115,8 +126,13 @@ inline int run_render(const RenderSettings& s) {
   render::LayoutOptions lo;
   parse_size(s.size, lo);
   lo.validate();
-  if (!s.audio.empty() && !std::filesystem::is_regular_file(s.audio))
-    throw io_error("cannot read audio '" + s.audio + "': no such file");
+  // The speech goes through the kit's own reader first, for the page as for the video: a file it refuses (missing,
+  // a device, undecodable, a NaN sample) is refused with its reason, never embedded as is or handed to ffmpeg.
+  if (!s.audio.empty()) {
+    audio::ReadOptions keep_rate;
+    keep_rate.sample_rate = 0;
+    (void)audio::read_audio(s.audio, keep_rate);
+  }
   render::Selection sel = selected_panels(s, video);
   const render::Layout layout(std::move(sel.panels), lo);
 #ifdef FREEMO_RENDER_WITH_CAIRO

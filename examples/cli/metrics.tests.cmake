@@ -56,7 +56,7 @@ function(_freemo_metrics_fails name regex)
 endfunction()
 _freemo_metrics_fails(nan "^freemo: metrics: prediction '[^']*nan\\.npy' holds a non-finite value \\(nan\\) at flat index 113\n$"
                       --pred ${_m}/nan.npy --gt ${_m}/gt.npy)
-_freemo_metrics_fails(units "^freemo: metrics: the prediction spreads over [^\n]*different units[^\n]*--no-unit-check\n$"
+_freemo_metrics_fails(units "^freemo: metrics: the prediction '[^']*units\\.npy' spreads over [^\n]*different units[^\n]*--no-unit-check\n$"
                       --pred ${_m}/units.npy --gt ${_m}/gt.npy)
 _freemo_metrics_fails(gt_rank "^freemo: metrics: the ground truth '[^']*pred\\.npy' has shape \\(2, 50, 108\\), expected \\(frames, 108\\)\n$"
                       --pred ${_m}/pred.npy --gt ${_m}/pred.npy)

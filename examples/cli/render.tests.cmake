@@ -40,7 +40,7 @@ _freemo_render_error(bad_sample_text "--samples 'one': 'one' is not a sample ind
                      ${_fx}/wave.npy --samples one -o ${_out}/x.html)
 _freemo_render_error(compare_shape "--compare motion is 10 frames x 54 points x 2D, the motion is 69 frames"
                      ${_fx}/wave.npy --compare ${_fx}/short.npy -o ${_out}/x.mp4)
-_freemo_render_error(missing_audio "cannot read audio '[^\n]*nope.wav': no such file"
+_freemo_render_error(missing_audio "cannot read audio file '[^\n]*nope.wav': no such file"
                      ${_fx}/wave.npy --audio ${_out}/nope.wav -o ${_out}/x.mp4)
 _freemo_render_error(bad_size "--size '480x': expected WIDTHxHEIGHT" ${_fx}/wave.npy --size 480x -o ${_out}/x.mp4)
 # Under the sanitizer build, fontconfig's process-lifetime allocations (reached through the captions' text) are not

@@ -10,6 +10,8 @@
 //     the scale python_speech_features' caller and Kaldi use. The MFCC presets take the [-1, 1] samples and scale
 //     them themselves (mfcc_options.hpp).
 //
+// read_audio_memory decodes the bytes of a file held in memory (libsndfile's virtual I/O) with the same checks.
+//
 // Errors (never a crash): a missing path or a directory -> io_error; an empty (0-byte) file, a file libsndfile does
 // not recognise, a file with no audio frames, or a truncated file (fewer frames decodable than the header declares,
 // or a decoder error part-way) -> format_error; every message names the file.
@@ -17,14 +19,18 @@
 
 #include <sndfile.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cmath>
 #include <cstdio>
 #include <cstdint>
 #include <cstring>
 #include <filesystem>
+#include <fstream>
 #include <memory>
+#include <optional>
 #include <string>
+#include <string_view>
 #include <system_error>
 #include <vector>
 
@@ -118,6 +124,58 @@ struct SndfileCloser {
 };
 using SndfilePtr = std::unique_ptr<SNDFILE, SndfileCloser>;
 
+/// The sample rate the "fmt " chunk of a RIFF WAVE header declares, when `head` (the file's first bytes) holds one.
+inline std::optional<std::uint32_t> wav_sample_rate(std::string_view head) {
+  const auto u32 = [&](std::size_t at) {
+    std::uint32_t v = 0;
+    for (int k = 3; k >= 0; --k) v = (v << 8) | static_cast<unsigned char>(head[at + static_cast<std::size_t>(k)]);
+    return v;
+  };
+  if (head.size() < 12 || (head.substr(0, 4) != "RIFF" && head.substr(0, 4) != "RF64") || head.substr(8, 4) != "WAVE")
+    return std::nullopt;
+  for (std::size_t at = 12; at + 8 <= head.size();) {
+    const std::uint32_t size = u32(at + 4);
+    if (head.substr(at, 4) == "fmt ") {
+      if (size < 16 || at + 16 > head.size()) return std::nullopt;
+      return u32(at + 12);
+    }
+    if (size > head.size()) return std::nullopt;
+    at += 8 + size + (size & 1);
+  }
+  return std::nullopt;
+}
+
+/// The first bytes of the file at `path` (fewer when it is shorter or unreadable), for messages about its header.
+inline std::string file_head(const std::filesystem::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::string head(4096, '\0');
+  in.read(head.data(), static_cast<std::streamsize>(head.size()));
+  head.resize(static_cast<std::size_t>(std::max<std::streamsize>(in.gcount(), 0)));
+  return head;
+}
+
+/// The checks every opened sound gets: `f` is what sf_open or sf_open_virtual returned for `name`; `head`, the
+/// file's first bytes, explains a refusal more plainly than libsndfile does (it may be empty when `f` is not null).
+inline SndfilePtr checked_sound(SNDFILE* f, const SF_INFO& info, const std::string& name, std::string_view head) {
+  if (!f) {
+    const int err = sf_error(nullptr);
+    const std::string why = sf_strerror(nullptr);
+    if (err == SF_ERR_SYSTEM) throw io_error("cannot read audio file '" + name + "': " + why);
+    if (wav_sample_rate(head) == 0u)
+      throw format_error("audio file '" + name + "' declares a sample rate of 0 Hz in its header (a damaged file)");
+    // libsndfile's words when a header declares a sample rate below 1 Hz (or another impossible format).
+    if (why.starts_with("Internal error : SF_INFO struct incomplete"))
+      throw format_error("audio file '" + name + "' cannot be decoded: its header declares an impossible format "
+                         "(such as a sample rate of 0 Hz)");
+    throw format_error("audio file '" + name + "' cannot be decoded: " + why);
+  }
+  SndfilePtr p(f);
+  if (info.channels < 1) throw format_error("audio file '" + name + "' declares no channels");
+  if (info.samplerate < 1) throw format_error("audio file '" + name + "' declares sample rate " +
+                                              std::to_string(info.samplerate));
+  return p;
+}
+
 /// Opens `path` for reading with clear errors for every way it can fail.
 inline SndfilePtr open_sound(const std::filesystem::path& path, SF_INFO& info) {
   const std::string name = path.string();
@@ -135,22 +193,49 @@ inline SndfilePtr open_sound(const std::filesystem::path& path, SF_INFO& info) {
   info = SF_INFO{};
   errno = 0;
   SNDFILE* f = sf_open(name.c_str(), SFM_READ, &info);
-  if (!f) {
-    const int err = sf_error(nullptr);
-    const std::string why = sf_strerror(nullptr);
-    if (err == SF_ERR_SYSTEM) throw io_error("cannot read audio file '" + name + "': " + why);
-    throw format_error("audio file '" + name + "' cannot be decoded: " + why);
-  }
-  SndfilePtr p(f);
-  if (info.channels < 1) throw format_error("audio file '" + name + "' declares no channels");
-  if (info.samplerate < 1) throw format_error("audio file '" + name + "' declares sample rate " +
-                                              std::to_string(info.samplerate));
-  return p;
+  return checked_sound(f, info, name, f ? std::string() : file_head(path));
 }
 
-inline AudioInfo make_info(const std::filesystem::path& path, const SF_INFO& sf) {
+/// The bytes of an audio file held in memory, read through libsndfile's virtual I/O (sf_open_virtual).
+struct MemoryStream {
+  std::string_view bytes;
+  sf_count_t pos = 0;
+
+  static MemoryStream& of(void* user) { return *static_cast<MemoryStream*>(user); }
+  static sf_count_t length(void* user) { return static_cast<sf_count_t>(of(user).bytes.size()); }
+  static sf_count_t seek(sf_count_t offset, int whence, void* user) {
+    MemoryStream& m = of(user);
+    const sf_count_t size = length(user);
+    const sf_count_t base = whence == SEEK_CUR ? m.pos : whence == SEEK_END ? size : 0;
+    // Out of [0, size] is an error for libsndfile (-1), as fseek past a read-only file's end reads nothing.
+    if ((offset > 0 && base > size - offset) || base + offset < 0) return -1;
+    m.pos = base + offset;
+    return m.pos;
+  }
+  static sf_count_t read(void* out, sf_count_t count, void* user) {
+    MemoryStream& m = of(user);
+    const sf_count_t left = length(user) - m.pos;
+    const sf_count_t n = count < 0 ? 0 : count < left ? count : left;
+    if (n > 0) std::memcpy(out, m.bytes.data() + m.pos, static_cast<std::size_t>(n));
+    m.pos += n;
+    return n;
+  }
+  static sf_count_t write(const void*, sf_count_t, void*) { return 0; }  // opened for reading only
+  static sf_count_t tell(void* user) { return of(user).pos; }
+};
+
+/// Opens the in-memory file `stream` (named `name` in errors) with the checks of open_sound.
+inline SndfilePtr open_sound_memory(MemoryStream& stream, const std::string& name, SF_INFO& info) {
+  if (stream.bytes.empty()) throw format_error("audio file '" + name + "' is empty (0 bytes)");
+  SF_VIRTUAL_IO io{&MemoryStream::length, &MemoryStream::seek, &MemoryStream::read, &MemoryStream::write,
+                   &MemoryStream::tell};
+  info = SF_INFO{};
+  return checked_sound(sf_open_virtual(&io, SFM_READ, &info, &stream), info, name, stream.bytes);
+}
+
+inline AudioInfo make_info(const std::string& name, const SF_INFO& sf) {
   AudioInfo a;
-  a.path = path.string();
+  a.path = name;
   a.sample_rate = sf.samplerate;
   a.channels = sf.channels;
   a.frames = sf.frames == SF_COUNT_MAX ? -1 : static_cast<std::int64_t>(sf.frames);
@@ -184,19 +269,21 @@ inline bool log_reports_truncation(SNDFILE* f) {
 inline AudioInfo probe_audio(const std::filesystem::path& path) {
   SF_INFO sf;
   auto f = detail::open_sound(path, sf);
-  return detail::make_info(path, sf);
+  return detail::make_info(path.string(), sf);
 }
 
-/// Decodes the whole file, averages its channels and resamples to options.sample_rate (see the top of this file).
-inline Audio read_audio(const std::filesystem::path& path, const ReadOptions& options = {}) {
+namespace detail {
+
+inline void check_read_options(const ReadOptions& options) {
   if (!(options.sample_rate == 0 || (std::isfinite(options.sample_rate) && options.sample_rate > 0)))
     throw value_error("freemo::audio::read_audio: target sample rate must be > 0 (or 0 to keep the file's rate)");
-  SF_INFO sf;
-  auto f = detail::open_sound(path, sf);
+}
+
+/// Decodes an opened sound `f` named `name` (see read_audio).
+inline Audio decode_sound(SNDFILE* f, const SF_INFO& sf, const std::string& name, const ReadOptions& options) {
   Audio out;
-  out.source = detail::make_info(path, sf);
-  const std::string name = path.string();
-  if (detail::log_reports_truncation(f.get()))
+  out.source = make_info(name, sf);
+  if (log_reports_truncation(f))
     throw format_error("audio file '" + name + "' is truncated: its header declares more data than the file holds");
   const bool length_known = sf.frames != SF_COUNT_MAX;
   if (sf.frames <= 0) throw format_error("audio file '" + name + "' holds no audio frames");
@@ -209,13 +296,16 @@ inline Audio read_audio(const std::filesystem::path& path, const ReadOptions& op
                         " (ReadOptions::max_frames)");
   };
   if (length_known && declared > options.max_frames) throw too_long(declared);
+  // The header's frame count is a claim, not a size to allocate up front: a 100-byte file may declare 2^28 frames.
+  // Memory follows what is decoded (a reserve of at most 2^22 frames, then the vector's own growth), and each read
+  // takes at most 8192 samples, however many channels the header declares.
   std::vector<float> mono;
-  if (length_known && declared <= (std::size_t{1} << 34)) mono.reserve(declared);
-  constexpr std::size_t block = 8192;
+  if (length_known) mono.reserve(std::min(declared, std::size_t{1} << 22));
+  const std::size_t block = std::max<std::size_t>(1, 8192 / channels);
   std::vector<float> buf(block * channels);
   std::size_t total = 0;
   for (;;) {
-    const sf_count_t got = sf_readf_float(f.get(), buf.data(), static_cast<sf_count_t>(block));
+    const sf_count_t got = sf_readf_float(f, buf.data(), static_cast<sf_count_t>(block));
     if (got <= 0) break;
     const auto g = static_cast<std::size_t>(got);
     if (channels == 1) {
@@ -231,10 +321,10 @@ inline Audio read_audio(const std::filesystem::path& path, const ReadOptions& op
     if (length_known && total > declared) break;
     if (total > options.max_frames) throw too_long(total);
   }
-  const int err = sf_error(f.get());
+  const int err = sf_error(f);
   if (err != SF_ERR_NO_ERROR)
     throw format_error("audio file '" + name + "' cannot be decoded after " + std::to_string(total) +
-                       " frames: " + sf_strerror(f.get()));
+                       " frames: " + sf_strerror(f));
   if (!length_known && (sf.format & SF_FORMAT_TYPEMASK) == SF_FORMAT_OGG)
     // A complete Ogg stream ends with a page that gives its length; libsndfile finds none when the file is cut.
     throw format_error("audio file '" + name + "' is truncated: the Ogg stream has no final page (decoded " +
@@ -260,6 +350,27 @@ inline Audio read_audio(const std::filesystem::path& path, const ReadOptions& op
     out.samples = std::move(mono);
   }
   return out;
+}
+
+}  // namespace detail
+
+/// Decodes the whole file, averages its channels and resamples to options.sample_rate (see the top of this file).
+inline Audio read_audio(const std::filesystem::path& path, const ReadOptions& options = {}) {
+  detail::check_read_options(options);
+  SF_INFO sf;
+  auto f = detail::open_sound(path, sf);
+  return detail::decode_sound(f.get(), sf, path.string(), options);
+}
+
+/// read_audio for the bytes of an audio file held in memory (any format libsndfile reads from a file, through its
+/// virtual I/O), with the same checks and errors; `source` names the bytes in messages and in Audio::source.path.
+inline Audio read_audio_memory(std::string_view bytes, const std::string& source = "<memory>",
+                               const ReadOptions& options = {}) {
+  detail::check_read_options(options);
+  detail::MemoryStream stream{bytes};
+  SF_INFO sf;
+  auto f = detail::open_sound_memory(stream, source, sf);
+  return detail::decode_sound(f.get(), sf, source, options);
 }
 
 }  // namespace freemo::audio

@@ -198,6 +198,9 @@ inline void write_file_atomically(const std::filesystem::path& requested, std::s
     tmp = detail::temporary_path(dir, path);
     fd.fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0666);
     const int err = errno;  // read before anything else can change it
+    std::error_code dir_ec;
+    if (fd.fd < 0 && err == ENOENT && !std::filesystem::is_directory(dir, dir_ec))
+      throw io_error("cannot write '" + path.string() + "': the folder '" + dir.string() + "' does not exist");
     if (fd.fd < 0 && (err != EEXIST || attempt >= 100))
       detail::throw_io("write", path, "creating the temporary file '" + tmp.string() + "'", err);
   }

@@ -108,27 +108,31 @@ void save_motions(const std::filesystem::path& path, const MotionSet<T>& set) {
   const MotionFormat f = format_for_writing(path);
   if (set.empty()) throw value_error("nothing to write to '" + path.string() + "': no motions");
   if (set.size() != 1 && f != MotionFormat::npy && f != MotionFormat::official_json)
-    throw value_error(std::string(format_name(f)) + " output holds one motion, the input has " +
-                      std::to_string(set.size()) + " (pick one, or write .npy / .json)");
-  switch (f) {
-    case MotionFormat::npy:
-      save_npy_motions(path, set);
-      break;
-    case MotionFormat::official_json:
-      save_official_json(path, set);
-      break;
-    case MotionFormat::csv:
-      save_csv(path, set[0]);
-      break;
-    case MotionFormat::bvh:
-      save_bvh(path, set[0]);
-      break;
-    default: {
-      std::string prefix = path.filename().string();
-      if (prefix.empty()) prefix = path.parent_path().filename().string();
-      if (prefix.empty()) prefix = "frame";
-      save_openpose_folder(path, set[0], prefix);
+    throw value_error("cannot write '" + path.string() + "': " + format_name(f) + " output holds one motion, the " +
+                      "input has " + std::to_string(set.size()) + " (pick one, or write .npy / .json)");
+  try {
+    switch (f) {
+      case MotionFormat::npy:
+        save_npy_motions(path, set);
+        break;
+      case MotionFormat::official_json:
+        save_official_json(path, set);
+        break;
+      case MotionFormat::csv:
+        save_csv(path, set[0]);
+        break;
+      case MotionFormat::bvh:
+        save_bvh(path, set[0]);
+        break;
+      default: {
+        std::string prefix = path.filename().string();
+        if (prefix.empty()) prefix = path.parent_path().filename().string();
+        if (prefix.empty()) prefix = "frame";
+        save_openpose_folder(path, set[0], prefix);
+      }
     }
+  } catch (const value_error& e) {  // what the format cannot hold (a 2D motion as BVH, ...): name the file
+    throw value_error("cannot write '" + path.string() + "': " + e.what());
   }
 }
 

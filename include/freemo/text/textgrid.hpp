@@ -82,6 +82,12 @@ namespace detail {
   throw format_error(std::string(source) + ":" + std::to_string(line) + ": not a valid TextGrid: " + why);
 }
 
+/// `text` for a message: at most 40 characters, a longer one cut with "..." and its length given.
+inline std::string excerpt(std::string_view text) {
+  if (text.size() <= 40) return std::string(text);
+  return std::string(text.substr(0, 37)) + "... (" + std::to_string(text.size()) + " characters)";
+}
+
 inline void append_utf8(std::string& out, char32_t c) {
   if (c < 0x80) {
     out += static_cast<char>(c);
@@ -215,9 +221,13 @@ class TgLexer {
         ++pos_;
       }
       std::string_view word = s_.substr(start, pos_ - start);
+      if (non_finite_word(word)) return TgToken{TgToken::number, std::string(word), std::move(label), line_};
       for (char ch : word)
         if (!(std::isalnum(static_cast<unsigned char>(ch)) || ch == '?' || ch == ':' || ch == '=' || ch == '_'))
-          tg_fail(source_, line_, "unexpected text '" + std::string(word) + "'");
+          tg_fail(source_, line_, "unexpected text '" + excerpt(word) + "'");
+      // Praat's labels ("intervals: size =") are a few words; a long run of text is not one.
+      if (label.size() + word.size() > max_label_size)
+        tg_fail(source_, line_, "unexpected text '" + excerpt(word) + "' where a label such as 'xmin =' belongs");
       while (!word.empty() && (word.back() == ':' || word.back() == '=')) word.remove_suffix(1);
       add_word(label, word);
     }
@@ -265,6 +275,15 @@ class TgLexer {
     return {TgToken::number, std::string(s_.substr(start, pos_ - start)), std::move(label), line_};
   }
 
+  /// "nan", "inf", "infinity" in any case: a value (refused as not finite), not a word of a label.
+  static bool non_finite_word(std::string_view w) {
+    std::string lower(w);
+    for (char& c : lower) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+    return lower == "nan" || lower == "inf" || lower == "infinity";
+  }
+
+  static constexpr std::size_t max_label_size = 256;
+
   static void add_word(std::string& label, std::string_view word) {
     if (word.empty()) return;
     if (!label.empty()) label += ' ';
@@ -284,14 +303,15 @@ class TgParser {
     const TgToken ft = expect(TgToken::string, "File type", "the file type \"ooTextFile\"");
     if (ft.text == "ooBinaryFile")
       tg_fail(source_, ft.line, "Praat binary TextGrids are not supported (save it as a text file in Praat)");
-    if (ft.text != "ooTextFile") tg_fail(source_, ft.line, "file type is \"" + ft.text + "\", not \"ooTextFile\"");
+    if (ft.text != "ooTextFile")
+      tg_fail(source_, ft.line, "file type is \"" + excerpt(ft.text) + "\", not \"ooTextFile\"");
     const TgToken oc = expect(TgToken::string, "Object class", "the object class \"TextGrid\"");
     if (oc.text != "TextGrid")
-      tg_fail(source_, oc.line, "object class is \"" + oc.text + "\", not \"TextGrid\"");
+      tg_fail(source_, oc.line, "object class is \"" + excerpt(oc.text) + "\", not \"TextGrid\"");
     const TgToken x0 = expect(TgToken::number, "xmin", "the file's xmin");
     g.long_format = !x0.label.empty();
-    g.xmin = number(x0, "xmin");
-    g.xmax = number(expect(TgToken::number, "xmax", "the file's xmax"), "xmax");
+    g.xmin = number(x0, "the file's xmin");
+    g.xmax = number(expect(TgToken::number, "xmax", "the file's xmax"), "the file's xmax");
     if (!(g.xmin <= g.xmax)) tg_fail(source_, x0.line, "the file's xmax is before its xmin");
     const TgToken ex = expect(TgToken::flag, "tiers?", "the tiers flag <exists> or <absent>");
     if (ex.text == "<absent>") {
@@ -314,12 +334,14 @@ class TgParser {
     Tier t;
     if (cls.text == "IntervalTier") t.kind = TierKind::interval;
     else if (cls.text == "TextTier") t.kind = TierKind::point;
-    else tg_fail(source_, cls.line, which + " has class \"" + cls.text + "\", not \"IntervalTier\" or \"TextTier\"");
+    else
+      tg_fail(source_, cls.line,
+              which + " has class \"" + excerpt(cls.text) + "\", not \"IntervalTier\" or \"TextTier\"");
     t.name = expect(TgToken::string, "name", which + "'s name").text;
-    const std::string named = which + " ('" + t.name + "')";
+    const std::string named = which + " ('" + excerpt(t.name) + "')";
     const TgToken tx0 = expect(TgToken::number, "xmin", named + "'s xmin");
-    t.xmin = number(tx0, "xmin");
-    t.xmax = number(expect(TgToken::number, "xmax", named + "'s xmax"), "xmax");
+    t.xmin = number(tx0, named + "'s xmin");
+    t.xmax = number(expect(TgToken::number, "xmax", named + "'s xmax"), named + "'s xmax");
     if (!(t.xmin <= t.xmax)) tg_fail(source_, tx0.line, named + ": xmax is before xmin");
     const bool intervals = t.kind == TierKind::interval;
     const char* item = intervals ? "intervals" : "points";
@@ -331,8 +353,8 @@ class TgParser {
       if (intervals) {
         Interval iv;
         const TgToken a = expect(TgToken::number, "xmin", what + ": xmin");
-        iv.xmin = number(a, "xmin");
-        iv.xmax = number(expect(TgToken::number, "xmax", what + ": xmax"), "xmax");
+        iv.xmin = number(a, what + ": xmin");
+        iv.xmax = number(expect(TgToken::number, "xmax", what + ": xmax"), what + ": xmax");
         iv.text = expect(TgToken::string, "text", what + ": text").text;
         if (!(iv.xmin <= iv.xmax)) tg_fail(source_, a.line, what + ": xmax is before xmin");
         if (!t.intervals.empty() && iv.xmin < t.intervals.back().xmax - time_tolerance)
@@ -341,7 +363,7 @@ class TgParser {
       } else {
         Point p;
         const TgToken a = expect(TgToken::number, "number|time", what + ": time");
-        p.time = number(a, "time");
+        p.time = number(a, what + ": time");
         p.mark = expect(TgToken::string, "mark", what + ": mark").text;
         if (!t.points.empty() && p.time < t.points.back().time)
           tg_fail(source_, a.line, what + ": before the previous point");
@@ -392,9 +414,7 @@ class TgParser {
   }
 
   static std::string shown(const TgToken& t) {
-    std::string s = t.kind == TgToken::string ? "\"" + t.text + "\"" : t.text;
-    if (s.size() > 40) s = s.substr(0, 37) + "...";
-    return s;
+    return t.kind == TgToken::string ? "\"" + excerpt(t.text) + "\"" : excerpt(t.text);
   }
 
   double number(const TgToken& t, const std::string& what) {
@@ -403,8 +423,9 @@ class TgParser {
     const char* e = b + t.text.size();
     if (!t.text.empty() && *b == '+') ++b;
     const auto r = std::from_chars(b, e, v);
-    if (r.ec != std::errc() || r.ptr != e) tg_fail(source_, t.line, what + " '" + t.text + "' is not a number");
-    if (!std::isfinite(v)) tg_fail(source_, t.line, what + " '" + t.text + "' is not finite");
+    if (r.ec != std::errc() || r.ptr != e)
+      tg_fail(source_, t.line, what + " '" + excerpt(t.text) + "' is not a number");
+    if (!std::isfinite(v)) tg_fail(source_, t.line, what + " '" + t.text + "' is not a finite number");
     return v;
   }
 
@@ -412,8 +433,8 @@ class TgParser {
     std::size_t v = 0;
     const auto r = std::from_chars(t.text.data(), t.text.data() + t.text.size(), v);
     if (r.ec != std::errc() || r.ptr != t.text.data() + t.text.size())
-      tg_fail(source_, t.line, what + " '" + t.text + "' is not a non-negative integer");
-    if (v > (std::size_t{1} << 40)) tg_fail(source_, t.line, what + " '" + t.text + "' is implausibly large");
+      tg_fail(source_, t.line, what + " '" + excerpt(t.text) + "' is not a non-negative integer");
+    if (v > (std::size_t{1} << 40)) tg_fail(source_, t.line, what + " '" + excerpt(t.text) + "' is implausibly large");
     return v;
   }
 
