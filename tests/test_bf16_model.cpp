@@ -1,10 +1,10 @@
 // The bf16 product precision on whole models:
 //   - generation with the bundled model (examples/bundled/freemo-small.freemo) of the bundled speech clip in bf16
 //     against fp32 on the same weights, seed and codes: the relative (Frobenius) error of the motion over the whole
-//     clip and of its first chunk, printed and bounded (first chunk under 2 %, the clip under 10 %: each chunk is
-//     predicted from the previous one, so the difference grows along the clip);
+//     clip and of its first chunk, printed and bounded (first chunk under 0.5 %, the 12-chunk clip under 2 %: each
+//     chunk is predicted from the previous one, so the difference grows along the clip; measured 0.06 % and 0.18 %);
 //   - one objective of the paper preset (random weights, 4 + 4 windows): the loss within 1 % of fp32's and the
-//     gradient within 3 % (relative norm), so a training step is the fp32 step up to bf16 rounding;
+//     gradient within 3 % (relative norm; measured 0.03 % and 2.1 %), so a step is the fp32 step up to bf16 rounding;
 //   - Generator: a model trained in either precision runs in either (the file is float; nothing records the
 //     precision of its products), and a bf16 Generator converts each weight once (its cache holds one entry a
 //     weight after the first chunk and no more after the second).
@@ -20,6 +20,7 @@
 #include "freemo/model/checkpoint.hpp"
 #include "freemo/model/generate.hpp"
 #include "freemo/model/presets.hpp"
+#include "freemo/model/switch_codes.hpp"
 #include "freemo/model/trained.hpp"
 #include "freemo/nn/precision.hpp"
 
@@ -86,8 +87,8 @@ TEST_CASE("bf16: generation with the bundled model stays close to fp32") {
   MESSAGE("bundled model, " << chunks << " chunks x 8 samples: bf16 vs fp32 relative error " << whole
                             << " (first chunk " << first << ")");
   CHECK(first > 0);  // the bf16 products ran
-  CHECK(first < 0.02);
-  CHECK(whole < 0.10);
+  CHECK(first < 0.005);
+  CHECK(whole < 0.02);
 }
 
 TEST_CASE("bf16: the paper objective and its gradient stay close to fp32") {

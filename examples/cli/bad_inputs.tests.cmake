@@ -1,7 +1,7 @@
 # Malformed inputs across the subcommands, each refused with status 1 and one line "freemo: ..." that names the file
 # (or option) and says what is wrong in plain words:
 #   cli.bad_input.<name>   the inputs are written by tests/fixtures/bad_inputs/make_bad_inputs.py (cli.bad_input.setup):
-#                          a WAV declaring 0 Hz, a float WAV holding a NaN, bytes that are no audio, an empty file,
+#                          a WAV declaring 0 Hz, a WAV of one sample, a float WAV holding a NaN, bytes that are no audio, an empty file,
 #                          a motion of 0 frames, one with every point missing, one that never moves, TextGrids with a
 #                          1 MB line, a 1 MB class name and NaN times; also /dev/zero and a folder as the speech.
 # Each case runs through program.tests.cmake's script mode (status 1, nothing on standard output, one line matching).
@@ -35,6 +35,9 @@ _freemo_bad_input(zero_hz "audio file '[^']*zero_hz\\.wav' declares a sample rat
                   features ${_in}/zero_hz.wav -o ${_out}/f.npy)
 _freemo_bad_input(zero_hz_info "audio file '[^']*zero_hz\\.wav' declares a sample rate of 0 Hz"
                   features --info ${_in}/zero_hz.wav)
+_freemo_bad_input(generate_one_sample
+                  "generate: '[^']*one_sample\\.wav' is 0\\.0000[0-9]+ s long, shorter than one [a-z_]+ frame"
+                  generate ${_in}/one_sample.wav -o ${_out}/g.npy)
 # The speech of `render` is read by the kit's audio reader for every output: the page never embeds what the video
 # refuses, and the video gives the reader's reason rather than ffmpeg's.
 foreach(_ext html mp4)

@@ -97,6 +97,9 @@ int run(const Settings& s, const io::Checkpoint& ckpt, const std::string& model_
   std::string what;
   const std::vector<int> codes = switch_codes(s, sound, n, what);
   const audio::Mfcc<float> mfcc(fopt);
+  if (mfcc.num_frames(sound.samples.size()) == 0)
+    throw value_error("generate: '" + s.input + "' is " + std::to_string(sound.duration()) + " s long, shorter than one " +
+                      fopt.name + " frame (" + std::to_string(fopt.frame_length) + " samples)");
   const Tensor<float> features = mfcc.compute(sound.samples);
   const Tensor<float> initial =
       s.initial.empty() ? card.mean_pose_chunk() : initial_pose(s.initial, card.frames_per_chunk, Net::pose_dim);

@@ -259,6 +259,41 @@ FREEMO_BF16_TARGET inline void tile(const std::uint16_t* a, std::size_t kp, cons
     }
 }
 
+/// tile<1> for a single row (a matrix-vector product, bound by the loads of the panel): two depth pairs per
+/// iteration into two sets of accumulators, so six VDPBF16PS chains are in flight instead of three.
+FREEMO_BF16_TARGET inline void tile_one_row(const std::uint16_t* a, const std::uint32_t* b, std::size_t pairs,
+                                            float* c, std::size_t cols, bool accumulate) {
+  __m512 acc[2][3];
+  for (auto& set : acc)
+    for (auto& x : set) x = _mm512_setzero_ps();
+  std::size_t p = 0;
+  for (; p + 2 <= pairs; p += 2)
+#pragma GCC unroll 2
+    for (int h = 0; h < 2; ++h) {
+      std::int32_t word = 0;
+      std::memcpy(&word, a + 2 * (p + h), sizeof word);
+      const __m512bh av = reinterpret_cast<__m512bh>(_mm512_set1_epi32(word));
+      const std::uint32_t* bp = b + (p + h) * panel_width;
+      acc[h][0] = _mm512_dpbf16_ps(acc[h][0], av, reinterpret_cast<__m512bh>(_mm512_loadu_si512(bp)));
+      acc[h][1] = _mm512_dpbf16_ps(acc[h][1], av, reinterpret_cast<__m512bh>(_mm512_loadu_si512(bp + 16)));
+      acc[h][2] = _mm512_dpbf16_ps(acc[h][2], av, reinterpret_cast<__m512bh>(_mm512_loadu_si512(bp + 32)));
+    }
+  if (p < pairs) {
+    std::int32_t word = 0;
+    std::memcpy(&word, a + 2 * p, sizeof word);
+    const __m512bh av = reinterpret_cast<__m512bh>(_mm512_set1_epi32(word));
+    const std::uint32_t* bp = b + p * panel_width;
+    for (int v = 0; v < 3; ++v)
+      acc[0][v] = _mm512_dpbf16_ps(acc[0][v], av, reinterpret_cast<__m512bh>(_mm512_loadu_si512(bp + 16 * v)));
+  }
+  for (int v = 0; v < 3; ++v) {
+    const __mmask16 mask = cols > 16u * v ? first_lanes(cols - 16 * v) : __mmask16{0};
+    __m512 x = _mm512_add_ps(acc[0][v], acc[1][v]);
+    if (accumulate) x = _mm512_add_ps(x, _mm512_maskz_loadu_ps(mask, c + 16 * v));
+    _mm512_mask_storeu_ps(c + 16 * v, mask, x);
+  }
+}
+
 /// The rows [0, m) with one panel block: tiles of 8 rows, then one tile of the remaining 1 to 7.
 FREEMO_BF16_TARGET inline void panel_rows(std::size_t m, const std::uint16_t* a, std::size_t kp,
                                           const std::uint32_t* b, std::size_t pairs, float* c, std::size_t ldc,
@@ -274,7 +309,7 @@ FREEMO_BF16_TARGET inline void panel_rows(std::size_t m, const std::uint16_t* a,
     case 4: return tile<4>(a, kp, b, pairs, c, ldc, cols, accumulate);
     case 3: return tile<3>(a, kp, b, pairs, c, ldc, cols, accumulate);
     case 2: return tile<2>(a, kp, b, pairs, c, ldc, cols, accumulate);
-    case 1: return tile<1>(a, kp, b, pairs, c, ldc, cols, accumulate);
+    case 1: return tile_one_row(a, b, pairs, c, cols, accumulate);
     default: return;
   }
 }
