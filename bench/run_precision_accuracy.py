@@ -1,19 +1,22 @@
 #!/usr/bin/python3
-"""How close bf16 training stays to fp32: trains the small preset on the synthetic set (examples/synthetic) twice,
-the same run in fp32 and in bf16 (`freemo train --precision`), and compares their losses, then generates the bundled
-speech clip with each trained model in both precisions. Prints a markdown table (docs/performance.md, "bf16").
+"""How close bf16 training stays to fp32: trains the small preset on the synthetic set (examples/synthetic) in fp32
+and in bf16 (`freemo train --precision`), and compares their losses, then generates the bundled speech clip with each
+trained model in both precisions. Prints a markdown table (docs/performance.md, "bf16").
 
-  bench/run_precision_accuracy.py [--steps 1000] [--build-dir build]
+  bench/run_precision_accuracy.py [--steps 1000] [--build-dir build] [--reuse]
 
-The two runs differ only in --precision: the same seed, data order, noise and shards, so the loss curves start
-identical and drift apart only through the products' rounding. Compared: the mean training loss over the last 100
-steps, and every validation pass (fixed batches, the same at each pass). Target: the loss after 1000 steps within 2 %
-of the fp32 run's. Needs build/bin/freemo and a CPU with AVX512_BF16.
+The runs differ only in --precision: the same seed, data order and noise, so the loss curves start identical and
+drift apart only through the products' rounding. As a control, the same pair runs again with --shards 2, which in
+fp32 changes nothing but the order of the gradient sums: how far that moves the fp32 curve is the scale against which
+the bf16 difference is read. Compared: the median training loss over the last 100 steps, and every validation pass
+(fixed batches, the same at each pass). Target: the loss after 1000 steps within 2 % of the fp32 run's. --reuse keeps
+the models and logs of an earlier run. Needs build/bin/freemo and a CPU with AVX512_BF16; about 16 minutes on 2 cores.
 """
 
 import argparse
 import csv
 import os
+import statistics
 import subprocess
 import sys
 
@@ -43,6 +46,7 @@ def main():
     parser.add_argument("--steps", type=int, default=1000)
     parser.add_argument("--build-dir", default=os.path.join(REPO, "build"))
     parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--reuse", action="store_true", help="keep the models and logs of an earlier run")
     args = parser.parse_args()
     freemo = os.path.join(args.build_dir, "bin", "freemo")
     work = os.path.join(args.build_dir, "precision-accuracy")
@@ -52,32 +56,44 @@ def main():
         run([PEER_PYTHON, os.path.join(REPO, "examples", "synthetic", "make_dataset.py"), data])
 
     logs, models = {}, {}
-    for precision in ("fp32", "bf16"):
-        models[precision] = os.path.join(work, f"{precision}.freemo")
-        logs[precision] = os.path.join(work, f"{precision}-losses.csv")
+    runs = [("fp32", "1"), ("bf16", "1"), ("fp32", "2"), ("bf16", "2")]
+    for precision, shards in runs:
+        name = precision if shards == "1" else f"{precision}-shards{shards}"
+        models[name] = os.path.join(work, f"{name}.freemo")
+        logs[name] = os.path.join(work, f"{name}-losses.csv")
+        if args.reuse and os.path.exists(models[name]) and os.path.exists(logs[name]):
+            continue
         run([freemo, "train", "--manifest", os.path.join(data, "manifest.txt"), "--preset", "small", "--batch", "32",
              "--steps", str(args.steps), "--lr", "5e-4", "--seed", "1", "--threads", str(args.threads),
-             "--validate-every", "250", "--checkpoint-every", "0", "--log", logs[precision], "--slim",
-             "--no-progress", "--precision", precision, "-o", models[precision]])
-    (t32, v32), (t16, v16) = read_log(logs["fp32"]), read_log(logs["bf16"])
-    last = sorted(t32)[-100:]
-    mean32 = sum(t32[s] for s in last) / len(last)
-    mean16 = sum(t16[s] for s in last) / len(last)
+             "--shards", shards, "--validate-every", "250", "--checkpoint-every", "0", "--log", logs[name],
+             "--slim", "--no-progress", "--precision", precision, "-o", models[name]])
+    curves = {name: read_log(path) for name, path in logs.items()}
+    last = sorted(curves["fp32"][0])[-100:]
+
+    def median_last(name):
+        return statistics.median(curves[name][0][s] for s in last)
 
     lines = [f"## bf16 against fp32: {args.steps} training steps of the small preset on the synthetic set", "",
              f"- CPU: {cpu_model()}; `freemo train --preset small --batch 32 --lr 5e-4 --seed 1 --threads "
-             f"{args.threads} --precision fp32|bf16`", "",
-             "| measure | fp32 | bf16 | relative difference |", "|---|---:|---:|---:|",
-             f"| first step's loss | {t32[min(t32)]:.4f} | {t16[min(t16)]:.4f} | "
-             f"{relative(t16[min(t16)], t32[min(t32)]):.2%} |",
-             f"| mean training loss, steps {last[0]}–{last[-1]} | {mean32:.4f} | {mean16:.4f} | "
-             f"{relative(mean16, mean32):.2%} |"]
-    for s in sorted(v32):
-        if s in v16:
-            lines.append(f"| validation loss at step {s} | {v32[s]:.4f} | {v16[s]:.4f} | {relative(v16[s], v32[s]):.2%} |")
-    final = max(s for s in v32 if s in v16)
-    ok = relative(v16[final], v32[final]) <= 0.02
-    lines += ["", f"target (validation loss after {final} steps within 2 % of fp32's): {'met' if ok else 'missed'}"]
+             f"{args.threads} --shards 1|2 --precision fp32|bf16`", "",
+             "| measure | fp32 | bf16 | bf16 vs fp32 | fp32, shards 2 | bf16, shards 2 | fp32 shards 2 vs 1 | "
+             "bf16 vs fp32, shards 2 |", "|---|---:|---:|---:|---:|---:|---:|---:|"]
+
+    def row(label, f):
+        a, b, c, d = (f(n) for n in ("fp32", "bf16", "fp32-shards2", "bf16-shards2"))
+        lines.append(f"| {label} | {a:.4f} | {b:.4f} | {relative(b, a):.1%} | {c:.4f} | {d:.4f} | "
+                     f"{relative(c, a):.1%} | {relative(d, c):.1%} |")
+
+    first = min(curves["fp32"][0])
+    row("first step's loss", lambda n: curves[n][0][first])
+    row(f"median training loss, steps {last[0]}–{last[-1]}", median_last)
+    for s in sorted(curves["fp32"][1]):
+        if all(s in curves[n][1] for n in curves):
+            row(f"validation loss at step {s}", lambda n, s=s: curves[n][1][s])
+    final = max(curves["fp32"][1])
+    ok = relative(curves["bf16"][1][final], curves["fp32"][1][final]) <= 0.02
+    lines += ["", f"target (validation loss after {final} steps within 2 % of fp32's): {'met' if ok else 'missed'}; "
+              f"the fp32 control moves by {relative(curves['fp32-shards2'][1][final], curves['fp32'][1][final]):.1%}"]
 
     # Each trained model generates the bundled clip in both precisions (the same seed and codes).
     wav = os.path.join(REPO, "examples", "bundled", "speech.wav")

@@ -29,9 +29,14 @@ endif()
 set(FREEMO_EXTEND_MANIFEST "${CMAKE_CURRENT_SOURCE_DIR}/../../tests/fixtures/dataset/manifest.txt"
     CACHE FILEPATH "Dataset manifest the extension programs train on")
 
+# FREEMO_EXTEND_ONLY (a list of names, e.g. "gru_encoder;mixture_prior") builds those programs alone; empty: all.
+set(FREEMO_EXTEND_ONLY "" CACHE STRING "Build only these extension programs (names without .cpp); empty: all")
 file(GLOB _freemo_extensions CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/*.cpp")
 foreach(_src IN LISTS _freemo_extensions)
   get_filename_component(_name "${_src}" NAME_WE)
+  if(FREEMO_EXTEND_ONLY AND NOT _name IN_LIST FREEMO_EXTEND_ONLY)
+    continue()
+  endif()
   add_executable(extend_${_name} "${_src}")
   target_link_libraries(extend_${_name} PRIVATE freemo::freemo freemo_extension_flags)
   target_include_directories(extend_${_name} PRIVATE "${CMAKE_CURRENT_SOURCE_DIR}")

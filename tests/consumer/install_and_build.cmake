@@ -5,7 +5,9 @@
 #      libraries' packages disabled, and checks that neither its link command nor the program (its NEEDED entries)
 #      names FFTW, libsndfile or libsoxr;
 #   3. where KIT_SOURCE_DIR (the kit's source tree) has examples/extend/CMakeLists.txt, configures and builds that
-#      folder as a project of its own and runs its tests.
+#      folder as a project of its own and runs its tests: two of its programs (FREEMO_EXTEND_ONLY), one that swaps an
+#      encoder and one whose prior has parameters of its own; the in-tree build compiles and runs them all against
+#      the same headers.
 file(REMOVE_RECURSE "${WORK_DIR}")
 # run(<command>...) runs a command and fails on a non-zero status; the output is printed and kept in run_output.
 function(run)
@@ -80,7 +82,8 @@ run("${program}")
 if(DEFINED KIT_SOURCE_DIR AND EXISTS "${KIT_SOURCE_DIR}/examples/extend/CMakeLists.txt")
   run("${CMAKE_COMMAND}" -S "${KIT_SOURCE_DIR}/examples/extend" -B "${WORK_DIR}/build-extend"
       -DCMAKE_BUILD_TYPE=Release "-DCMAKE_PREFIX_PATH=${prefix}" "-Dfreemo_DIR=${package_dir}"
-      "-DCMAKE_CXX_FLAGS=${flags}" "-DCMAKE_CXX_FLAGS_RELEASE=-O1 -DNDEBUG")  # -O1: the in-tree build already
+      "-DCMAKE_CXX_FLAGS=${flags}" "-DCMAKE_CXX_FLAGS_RELEASE=-O1 -DNDEBUG"
+      "-DFREEMO_EXTEND_ONLY=gru_encoder;mixture_prior")  # -O1: the in-tree build already
                                                                               # compiles them at -O3; this proves they
                                                                               # build against the package, in a
                                                                               # third of the time

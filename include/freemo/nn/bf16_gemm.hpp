@@ -11,7 +11,8 @@
 //
 // The functions carry their own target attribute, so they compile (and are dispatched at run time, bf16_supported())
 // whatever -march the including program uses. A weight multiplied many times (a recurrent layer's W_hh, once per
-// time step) is converted once per call (Bf16Weight).
+// time step) is converted once per call (Bf16Weight), and a WeightCache keeps the converted weights of a model that
+// does not change across calls (a Generator's).
 #pragma once
 
 #include <Eigen/Core>
@@ -43,7 +44,8 @@ using PanelBuffer = std::vector<std::uint32_t, Eigen::aligned_allocator<std::uin
 inline constexpr std::size_t depth_granule = 32;
 inline std::size_t padded_depth(std::size_t k) { return (k + depth_granule - 1) / depth_granule * depth_granule; }
 
-/// float -> bf16, round to nearest even (NaN stays a quiet NaN): what VCVTNE2PS2BF16 computes.
+/// float -> bf16, round to nearest even (NaN stays a quiet NaN): what VCVTNE2PS2BF16 computes for normal numbers
+/// (the instruction also flushes denormal inputs to zero).
 inline std::uint16_t round_to_bf16(float f) {
   std::uint32_t u = 0;
   std::memcpy(&u, &f, sizeof u);
