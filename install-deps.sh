@@ -11,6 +11,7 @@ packages=(
   nlohmann-json3-dev                             # JSON motion files (OpenPose, FreeMo's official layout)
   libcli11-dev                                   # command-line parsing of bin/freemo
   doctest-dev                                    # unit tests
+  clang libclang-rt-14-dev                       # libFuzzer and its sanitizers (tests/fuzz/run_fuzzers.sh)
   libbenchmark-dev                               # micro-benchmarks
   python3 python3-numpy python3-torch python3-torchaudio  # benchmark peers, golden regeneration
   libopenblas0-pthread                           # the BLAS PyTorch's peers run on (Debian's libblas.so.3 then)

@@ -100,7 +100,8 @@ def medians(cpp):
         if b.get("run_type") != "aggregate" or b.get("aggregate_name") != "median":
             continue
         unit = UNIT_SECONDS[b.get("time_unit", "ns")]
-        out[b["run_name"]] = {"time_s": b["cpu_time"] * unit, "wall_s": b["real_time"] * unit,
+        # Cases timed in wall time carry "/real_time" in their run name; the table names them without it.
+        out[b["run_name"].removesuffix("/real_time")] = {"time_s": b["cpu_time"] * unit, "wall_s": b["real_time"] * unit,
                               "gflops": b.get("GFLOP/s", float("nan")), "rtf": b.get("RTF"),
                               "flops": b.get("FLOP_per_call"), "weight_bytes": b.get("weight_bytes"),
                               "bytes_per_s": b.get("bytes/s"), "repetitions": b.get("repetitions", 0)}

@@ -156,9 +156,13 @@ void convert_elements(const char* src, std::size_t n, bool swap, T* out) {
 template <class T>
 Tensor<T> parse_npy(std::string_view bytes, const std::filesystem::path& path = "<memory>") {
   const detail::NpyHeader h = detail::parse_npy_header(path, bytes);
-  std::size_t n = 1;
+  // The product of the non-zero dimensions is bounded too, even when another dimension is 0 (no data): the tensor's
+  // strides are those products, in signed integers.
+  std::size_t n = 1, nonzero_bytes = h.item;
   for (auto d : h.shape) {
-    if (d != 0 && n > std::numeric_limits<std::size_t>::max() / d / h.item) detail::npy_fail(path, "shape too large");
+    if (d != 0 && nonzero_bytes > static_cast<std::size_t>(std::numeric_limits<std::ptrdiff_t>::max()) / d)
+      detail::npy_fail(path, "shape " + shape_string(h.shape) + " is too large");
+    if (d != 0) nonzero_bytes *= d;
     n *= d;
   }
   const std::size_t need = n * h.item, have = bytes.size() - h.data_offset;

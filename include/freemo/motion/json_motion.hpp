@@ -28,6 +28,8 @@ MotionSet<T> parse_official_json(std::string_view text, Skeleton skeleton, doubl
     j = nlohmann::json::parse(text);
   } catch (const nlohmann::json::parse_error& e) {
     throw format_error(source + ": invalid JSON at byte " + std::to_string(e.byte) + ": " + e.what());
+  } catch (const nlohmann::json::exception& e) {  // e.g. out_of_range 406: a number too large for a double
+    throw format_error(source + ": invalid JSON: " + e.what());
   }
   const std::size_t P = skeleton.size();
   auto fail = [&](const std::string& why) -> MotionSet<T> { throw format_error(source + ": " + why); };

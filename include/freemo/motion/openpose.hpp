@@ -104,6 +104,8 @@ void parse_openpose_frame(std::string_view text, const std::string& source, Moti
     j = nlohmann::json::parse(text);
   } catch (const nlohmann::json::parse_error& e) {
     throw format_error(source + ": invalid JSON at byte " + std::to_string(e.byte) + ": " + e.what());
+  } catch (const nlohmann::json::exception& e) {  // e.g. out_of_range 406: a number too large for a double
+    throw format_error(source + ": invalid JSON: " + e.what());
   }
   if (!j.is_object()) throw format_error(source + ": not an OpenPose keypoint file (the top level is not an object)");
   const auto people = j.find("people");
