@@ -20,11 +20,13 @@
 #include "freemo/nn/linear.hpp"
 #include "freemo/nn/lstm.hpp"
 #include "freemo/nn/precision.hpp"
+#include "test_support.hpp"
 
 namespace test_bf16 {
 
 using namespace freemo;
 using nn::Precision;
+using freemo::test::relative_error;
 namespace bf = nn::detail::bf16;
 
 namespace {
@@ -43,15 +45,6 @@ std::vector<float> random_values(std::size_t n, std::mt19937& gen) {
   return v;
 }
 
-// Relative Frobenius distance |a - b| / |b|.
-double relative_error(const float* a, const float* b, std::size_t n) {
-  double num = 0, den = 0;
-  for (std::size_t i = 0; i < n; ++i) {
-    num += (double(a[i]) - b[i]) * (double(a[i]) - b[i]);
-    den += double(b[i]) * b[i];
-  }
-  return std::sqrt(num / (den > 0 ? den : 1));
-}
 
 }  // namespace
 

@@ -23,24 +23,13 @@
 #include "freemo/model/switch_codes.hpp"
 #include "freemo/model/trained.hpp"
 #include "freemo/nn/precision.hpp"
+#include "test_support.hpp"
 
 namespace test_bf16_model {
 
 using namespace freemo;
 using nn::Precision;
-
-namespace {
-
-double relative_error(const float* a, const float* b, std::size_t n) {
-  double num = 0, den = 0;
-  for (std::size_t i = 0; i < n; ++i) {
-    num += (double(a[i]) - b[i]) * (double(a[i]) - b[i]);
-    den += double(b[i]) * b[i];
-  }
-  return std::sqrt(num / (den > 0 ? den : 1));
-}
-
-}  // namespace
+using freemo::test::relative_error;
 
 TEST_CASE("bf16: generation with the bundled model stays close to fp32") {
   if (!nn::bf16_supported()) {

@@ -1,6 +1,8 @@
-// Shared by the test programs: where the repository and the real recordings are.
+// Shared by the test programs: where the repository and the real recordings are; a relative error of two arrays.
 #pragma once
 
+#include <cmath>
+#include <cstddef>
 #include <cstdlib>
 #include <filesystem>
 
@@ -18,6 +20,18 @@ inline std::filesystem::path source_dir() { return FREEMO_SOURCE_DIR; }
 inline std::filesystem::path data_dir() {
   if (const char* env = std::getenv("FREEMO_DATA"); env && *env) return env;
   return source_dir().parent_path() / "shared" / "data";
+}
+
+/// |a - b| / |b| over n values (Frobenius norms, in double; |b| = 0 counts as 1).
+template <class T>
+double relative_error(const T* a, const T* b, std::size_t n) {
+  double num = 0, den = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    const double d = static_cast<double>(a[i]) - static_cast<double>(b[i]);
+    num += d * d;
+    den += static_cast<double>(b[i]) * static_cast<double>(b[i]);
+  }
+  return std::sqrt(num / (den > 0 ? den : 1));
 }
 
 }  // namespace freemo::test
