@@ -57,7 +57,7 @@ TEST_CASE("bf16: rounding to nearest even, scalar and vector alike") {
   CHECK(std::isinf(bf::bf16_to_float(bf::round_to_bf16(INFINITY))));
   CHECK(std::isnan(bf::bf16_to_float(bf::round_to_bf16(NAN))));
   if (!nn::bf16_supported()) {
-    CHECK_THROWS_AS(nn::ProductPrecision(Precision::bf16), value_error);
+    CHECK_THROWS_AS(nn::ProductPrecision{Precision::bf16}, value_error);
     return;
   }
   std::mt19937 gen(3);
@@ -135,7 +135,7 @@ TEST_CASE("bf16: the setting belongs to its thread and its scope") {
   CHECK(nn::parse_precision("bf16") == Precision::bf16);
   CHECK_THROWS_WITH_AS(nn::parse_precision("fp16"), "precision 'fp16' is not one of fp32, bf16", value_error);
   if (!nn::bf16_supported()) {
-    CHECK_THROWS_AS(nn::ProductPrecision(Precision::bf16), value_error);
+    CHECK_THROWS_AS(nn::ProductPrecision{Precision::bf16}, value_error);
     return;
   }
   {
