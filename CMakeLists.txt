@@ -29,22 +29,32 @@ find_package(Soxr REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(Threads REQUIRED)
 find_package(Cairo)  # optional: only freemo/render/cairo_frame.hpp and video.hpp (video and GIF output) need it
+# Optional: data-parallel training on MPI (freemo::mpi, `mpirun ... freemo train`); on by default where MPI is found,
+# and with -DFREEMO_MPI=ON a configure error where it is not.
+find_package(MPI COMPONENTS CXX QUIET)
+option(FREEMO_MPI "Build freemo::mpi and the command-line program's data-parallel training on MPI" ${MPI_CXX_FOUND})
+if(FREEMO_MPI AND NOT MPI_CXX_FOUND)
+  message(FATAL_ERROR "FREEMO_MPI is ON but no MPI for C++ was found (Debian: apt-get install libopenmpi-dev "
+                      "openmpi-bin; or configure with -DFREEMO_MPI=OFF)")
+endif()
 
 # ---- the kit: INTERFACE targets a consumer picks ----------------------------------------------
 # Each target is a set of headers and the libraries they need; it builds on the targets before it and covers their
-# headers too. freemo::freemo is everything but Cairo's part of the renderer; freemo::render (only where Cairo is
-# found) adds that part.
+# headers too. freemo::freemo is everything but Cairo's part of the renderer and the MPI reducer; freemo::render (only
+# where Cairo is found) adds the one, freemo::mpi (only with FREEMO_MPI) the other.
 # Headers by target (paths under include/freemo/; a file named in full wins over its folder):
 #   freemo::nn      core/ nn/ optim/ io/ text/ model/ freemo.hpp nn.hpp optim.hpp version.hpp
 #   freemo::audio   audio/ model/switch.hpp model/switch_prosody.hpp model/switch_spec.hpp
 #   freemo::motion  motion/ eval/ render/ model/generate.hpp model/train.hpp model/trained.hpp
 #   freemo::render  render/cairo_frame.hpp render/video.hpp
+#   freemo::mpi     distributed/
 # freemo::nn        Eigen, xtensor, Threads: layers, models, optimisers, checkpoints, .npy, TextGrids and the model
 #                   policies (the paper model, its objective, switch codes from labels or keywords).
 # freemo::audio     + FFTW, libsndfile, libsoxr: audio files, MFCC, onsets, prosody, the switch detectors on audio.
 # freemo::motion    + nlohmann-json: motion files, datasets (which read audio, hence audio below motion), metrics,
 #                   training and generation, and the renderer's scenes, panels, web page and ffmpeg process.
 # freemo::render    + Cairo (defines FREEMO_RENDER_WITH_CAIRO): video and GIF frames.
+# freemo::mpi       freemo::nn + MPI (only with FREEMO_MPI): the trainer's gradient reducer on MPI ranks.
 # The same table is in cmake/freemoConfig.cmake.in; tests/consumer/check_target_headers.py (test
 # package.component_headers) checks both against the include graph and these targets' libraries.
 add_library(freemo_nn INTERFACE)
@@ -87,6 +97,15 @@ if(Cairo_FOUND)
   list(APPEND _freemo_export_sets freemoRenderTargets)
 endif()
 set(FREEMO_WITH_CAIRO ${Cairo_FOUND})
+if(FREEMO_MPI)
+  add_library(freemo_mpi INTERFACE)
+  add_library(freemo::mpi ALIAS freemo_mpi)
+  set_target_properties(freemo_mpi PROPERTIES EXPORT_NAME mpi)
+  target_link_libraries(freemo_mpi INTERFACE freemo_nn MPI::MPI_CXX)
+  install(TARGETS freemo_mpi EXPORT freemoMpiTargets)
+  list(APPEND _freemo_export_sets freemoMpiTargets)
+endif()
+set(FREEMO_WITH_MPI ${FREEMO_MPI})
 install(DIRECTORY include/freemo DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 set(FREEMO_CMAKE_DIR ${CMAKE_INSTALL_DATADIR}/cmake/freemo)
 foreach(_set IN LISTS _freemo_export_sets)

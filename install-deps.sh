@@ -15,6 +15,7 @@ packages=(
   libbenchmark-dev                               # micro-benchmarks
   python3 python3-numpy python3-torch python3-torchaudio  # benchmark peers, golden regeneration
   libopenblas0-pthread                           # the BLAS PyTorch's peers run on (Debian's libblas.so.3 then)
+  libopenmpi-dev openmpi-bin                     # data-parallel training on MPI (mpirun ... freemo train)
   espeak-ng sox pocketsphinx-testdata            # license-clean speech fixtures and their checks
   libcairo2-dev ffmpeg chromium                  # freemo render: drawing, video encoding, checking the web page
 )

@@ -28,6 +28,10 @@ target_include_directories(freemo_cli PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${CMAK
 if(TARGET freemo::render)  # video and GIF output of `freemo render` (the web page needs nothing more)
   target_link_libraries(freemo_cli PRIVATE freemo::render)
 endif()
+if(TARGET freemo::mpi)  # `mpirun -np N freemo train ...` (cli/cmd_train.hpp)
+  target_link_libraries(freemo_cli PRIVATE freemo::mpi)
+  target_compile_definitions(freemo_cli PRIVATE FREEMO_WITH_MPI=1)
+endif()
 # The model `freemo generate` uses without --model (installed to share/freemo; the source tree's copy otherwise).
 set(FREEMO_BUNDLED_MODEL_FILE "${CMAKE_CURRENT_SOURCE_DIR}/bundled/freemo-small.freemo")
 target_compile_definitions(freemo_cli PRIVATE FREEMO_BUNDLED_MODEL="${FREEMO_BUNDLED_MODEL_FILE}")

@@ -22,7 +22,8 @@ run_suite() {
   ctest --test-dir "$dir" --output-on-failure -j "$jobs"
 }
 
-run_suite build -DCMAKE_BUILD_TYPE=Release
+# FREEMO_MPI=ON: MPI must be found, so the data-parallel training and its tests (cli.mpi.*) cannot be left out.
+run_suite build -DCMAKE_BUILD_TYPE=Release -DFREEMO_MPI=ON
 ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
   run_suite build-sanitize -DCMAKE_BUILD_TYPE=Release -DFREEMO_SANITIZE=ON -DFREEMO_BUILD_BENCHMARKS=OFF \
   -DFREEMO_BUILD_EXAMPLES=OFF

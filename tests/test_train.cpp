@@ -5,9 +5,12 @@
 #include <doctest/doctest.h>
 
 #include <algorithm>
+#include <barrier>
 #include <cmath>
 #include <filesystem>
 #include <limits>
+#include <memory>
+#include <thread>
 #include <vector>
 
 #include <xtensor/xmath.hpp>
@@ -136,6 +139,117 @@ TEST_CASE("training is bitwise deterministic and independent of the thread count
   Trainer<TinyFreeMo> t(model, data(), o);
   for (int i = 0; i < 3; ++i) t.step();
   CHECK(params_of(model) != a);
+}
+
+namespace {
+
+/// A gradient reducer of the test's own (model/gradient_reducer.hpp's contract): N "ranks" as threads of this
+/// process, exchanging through shared pointers between barriers. It checks the trainer's side of data-parallel
+/// training (which shards each rank runs, the gathered outputs, the ordered sum) without MPI.
+struct ThreadRanks {
+  struct World {
+    explicit World(std::size_t n) : ranks(n), sync(static_cast<std::ptrdiff_t>(n)), data(n), terms(n) {}
+    std::size_t ranks;
+    std::barrier<> sync;
+    std::vector<const void*> data;
+    std::vector<std::vector<const void*>> terms;
+  };
+  std::shared_ptr<World> world;
+  std::size_t me = 0;
+
+  [[nodiscard]] std::size_t rank() const { return me; }
+  [[nodiscard]] std::size_t ranks() const { return world->ranks; }
+
+  template <class T>
+  void all_gather(std::span<T> data, std::span<const std::size_t> offsets) {
+    REQUIRE(offsets.size() == world->ranks + 1);
+    world->data[me] = data.data();
+    world->sync.arrive_and_wait();
+    for (std::size_t q = 0; q < world->ranks; ++q)
+      if (q != me) {
+        const T* src = static_cast<const T*>(world->data[q]);
+        std::copy(src + offsets[q], src + offsets[q + 1], data.data() + offsets[q]);
+      }
+    world->sync.arrive_and_wait();
+  }
+
+  template <class T>
+  void ordered_sum(std::span<const T* const> local, std::span<const std::size_t> owner, std::span<T> out,
+                   std::size_t) {
+    world->terms[me].assign(local.begin(), local.end());
+    world->sync.arrive_and_wait();
+    std::vector<std::size_t> next(world->ranks, 0);
+    std::fill(out.begin(), out.end(), T(0));
+    for (std::size_t t = 0; t < owner.size(); ++t) {
+      const T* src = static_cast<const T*>(world->terms[owner[t]].at(next[owner[t]]++));
+      for (std::size_t i = 0; i < out.size(); ++i) out[i] += src[i];
+    }
+    world->sync.arrive_and_wait();
+  }
+
+  template <class T>
+  void broadcast(std::span<T> data, std::size_t root) {
+    world->data[me] = data.data();
+    world->sync.arrive_and_wait();
+    if (me != root) std::copy_n(static_cast<const T*>(world->data[root]), data.size(), data.data());
+    world->sync.arrive_and_wait();
+  }
+};
+static_assert(check_gradient_reducer<ThreadRanks, float>());
+
+/// `steps` steps by `ranks` ranks (threads), each with its own model copy; every rank's parameters at the end.
+std::vector<std::vector<float>> train_on_ranks(std::size_t ranks, std::size_t shards, int steps) {
+  auto world = std::make_shared<ThreadRanks::World>(ranks);
+  std::vector<std::vector<float>> out(ranks);
+  std::vector<std::thread> pool;
+  for (std::size_t r = 0; r < ranks; ++r)
+    pool.emplace_back([&, r] {
+      Parameters<TinyFreeMo> model(TinyFreeMo{}, 3);
+      const TrainOptions o = tiny_options(1, shards);
+      Trainer<TinyFreeMo, optim::AdamStepLR<float>, ThreadRanks> t(model, data(), o, paper_optimizer<float>(o),
+                                                                   ThreadRanks{world, r});
+      for (int i = 0; i < steps; ++i) {
+        t.step();
+        if (r == 0 && i == 0) (void)t.validate();  // rank 0 alone validates, with every shard, between steps
+      }
+      out[r] = params_of(model);
+    });
+  for (auto& th : pool) th.join();
+  return out;
+}
+
+}  // namespace
+
+TEST_CASE("N ranks of a gradient reducer train the model one process trains with the same shards, bit for bit") {
+  for (const auto& [ranks, shards] : {std::pair<std::size_t, std::size_t>{2, 2}, {2, 3}, {3, 3}, {2, 4}}) {
+    CAPTURE(ranks);
+    CAPTURE(shards);
+    const std::vector<float> one = train_steps(1, shards, 3);
+    const auto all = train_on_ranks(ranks, shards, 3);
+    for (std::size_t r = 0; r < ranks; ++r) CHECK(all[r] == one);  // every rank holds the same model
+  }
+  // The reducer's contract is the shard count's: more ranks than shards is refused.
+  Parameters<TinyFreeMo> model(TinyFreeMo{}, 3);
+  const TrainOptions o = tiny_options(1, 2);
+  auto world = std::make_shared<ThreadRanks::World>(3);
+  CHECK_THROWS_WITH_AS((Trainer<TinyFreeMo, optim::AdamStepLR<float>, ThreadRanks>(
+                           model, data(), o, paper_optimizer<float>(o), ThreadRanks{world, 0})),
+                       doctest::Contains("3 ranks need at least as many shards"), value_error);
+}
+
+TEST_CASE("shards_of_rank and rank_of_shard cut the shards into contiguous ranges, one per rank") {
+  for (std::size_t shards = 1; shards <= 9; ++shards)
+    for (std::size_t ranks = 1; ranks <= shards; ++ranks) {
+      std::size_t next = 0;
+      for (std::size_t r = 0; r < ranks; ++r) {
+        const ShardRange s = shards_of_rank(shards, r, ranks);
+        CHECK(s.first == next);
+        CHECK(s.last > s.first);  // every rank has a shard
+        for (std::size_t k = s.first; k < s.last; ++k) CHECK(rank_of_shard(k, shards, ranks) == r);
+        next = s.last;
+      }
+      CHECK(next == shards);
+    }
 }
 
 TEST_CASE("without the VAE (latent = false) the posterior stays as initialised and the rest trains") {

@@ -10,13 +10,16 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <functional>
 #include <fstream>
 #include <iostream>
 #include <map>
 #include <memory>
+#include <optional>
 #include <sstream>
 #include <string>
 #include <thread>
+#include <vector>
 
 #include "cli/command.hpp"
 #include "cli/model_presets.hpp"
@@ -25,6 +28,10 @@
 #include "freemo/model/train.hpp"
 #include "freemo/model/trained.hpp"
 #include "freemo/motion/dataset.hpp"
+#include "freemo/io/crc32.hpp"
+#ifdef FREEMO_WITH_MPI
+#include "freemo/distributed/mpi_reducer.hpp"
+#endif
 
 namespace freemo::cli {
 
@@ -277,67 +284,193 @@ class LossLog {
   bool header_due_;
 };
 
+/// Where this process stands in a run: one process, or rank `rank` of `ranks` MPI processes training one model
+/// (train_mpi.hpp). `agree` gives every rank's text to every rank (collective); `abort` stops every rank.
+struct Place {
+  std::size_t rank = 0, ranks = 1;
+  std::function<std::vector<std::string>(const std::string&)> agree;
+  std::function<void(int)> abort;
+  [[nodiscard]] bool lead() const { return rank == 0; }
+  [[nodiscard]] std::string name() const {
+    return "rank " + std::to_string(rank) + " of " + std::to_string(ranks);
+  }
+};
+
+/// A CRC-32 of what every rank must share before step 1: the run's options, the data (every clip's frames,
+/// confidences and features, every split's windows) and the starting model and training state.
 template <class Net>
-int run(Settings s) {
+std::string start_fingerprint(const std::map<std::string, std::string>& options, const motion::Dataset<float>& data,
+                              const model::Parameters<Net>& params, const std::vector<io::StoredTensor>& state) {
+  std::uint32_t c = 0;
+  for (const auto& [k, v] : options) c = io::crc32(k + '=' + v + '\n', c);
+  auto bytes = [&](const auto* p, std::size_t n) { c = io::crc32_update(c, p, n * sizeof(*p)); };
+  for (const auto& clip : data.clips()) {
+    bytes(clip.frames.data(), clip.frames.size());
+    bytes(clip.confidence.data(), clip.confidence.size());
+    bytes(clip.features.data(), clip.features.size());
+  }
+  for (motion::Split sp : {motion::Split::train, motion::Split::val, motion::Split::test})
+    for (const auto& w : data.windows(sp)) {  // field by field: the struct's padding bytes are not the same on every rank
+      bytes(&w.clip, 1);
+      bytes(&w.start, 1);
+      bytes(&w.label, 1);
+    }
+  const auto p = params.parameters();
+  bytes(p.data(), p.size());
+  for (const auto& t : state) bytes(t.bytes.data(), t.bytes.size());
+  char hex[9];
+  std::snprintf(hex, sizeof hex, "%08x", static_cast<unsigned>(c));
+  return hex;
+}
+
+/// Every rank stops at the same point with one message: rank 0 prints it before any rank exits (a launcher that sees
+/// one rank exit may kill the others before they have written a word).
+inline void stop_together(const Place& place, const std::string& message) {
+  if (place.lead()) std::cerr << "freemo: " << message << std::endl;
+  place.agree("stop");  // a barrier: rank 0 has printed
+}
+
+/// With several ranks: stops the run before step 1 when a rank could not start (it names every such rank and why)
+/// or when the ranks do not start from the same options, data and model. True: every rank may go on; false: this
+/// rank must return 1 (rank 0 has printed the message).
+inline bool agree_to_start(const Place& place, const std::string& problem, const std::string& fingerprint) {
+  if (place.ranks == 1) return true;
+  const std::vector<std::string> all = place.agree(problem.empty() ? "ok " + fingerprint : "error " + problem);
+  std::string failures, prints;
+  for (std::size_t r = 0; r < all.size(); ++r) {
+    if (all[r].rfind("error ", 0) == 0) failures += (failures.empty() ? "" : "; ") + std::string("rank ") +
+                                                  std::to_string(r) + " of " + std::to_string(all.size()) + ": " +
+                                                  all[r].substr(6);
+    prints += (prints.empty() ? "" : ", ") + std::string("rank ") + std::to_string(r) + " " + all[r].substr(3);
+  }
+  std::string message;
+  if (!failures.empty())
+    message = "train: the run stops before step 1: " + failures;
+  else if (std::any_of(all.begin(), all.end(), [&](const std::string& t) { return t != all[0]; }))
+    message = "train: the ranks do not start from the same options, data and model (fingerprints " + prints +
+              "): every rank must read the same manifest, clips and -o file";
+  if (message.empty()) return true;
+  stop_together(place, message);
+  return false;
+}
+
+template <class Net, class Reducer = model::LocalReducer>
+int run(Settings s, Reducer reducer = {}, const Place& place = {}) {
   using T = float;
   namespace fs = std::filesystem;
   const fs::path out(s.output);
-  io::Checkpoint resumed;
-  if (s.resume) {
-    resumed = io::load_checkpoint(out);
-  }
+  const bool lead = place.lead();
   if (s.threads == 0) s.threads = std::max(1u, std::thread::hardware_concurrency());
+  if (!lead) s.no_progress = true;
 
-  const model::TrainOptions topt = train_options(s);
-  const motion::DatasetOptions dopt = dataset_options(s, s.resume ? &resumed : nullptr);
-  std::cerr << "train: loading " << s.manifest << "\n";
-  const motion::Manifest manifest = motion::load_manifest(s.manifest);
-  const motion::Dataset<T> data = motion::Dataset<T>::load(manifest, dopt);
-  const std::vector<std::size_t> absent = motion::absent_points(data);
-  report_dataset(data, absent);
+  // Everything a rank reads before step 1; with several ranks a failure here is reported by rank 0 for all of them.
+  io::Checkpoint resumed;
+  std::optional<motion::Dataset<T>> data;
+  std::optional<model::Parameters<Net>> params;
+  std::optional<model::Trainer<Net, optim::AdamStepLR<T>, Reducer>> trainer;
+  std::vector<std::size_t> absent;
+  model::TrainOptions topt;
+  std::string problem, fingerprint;
+  try {
+    if (s.resume) resumed = io::load_checkpoint(out);
+    topt = train_options(s);
+    const motion::DatasetOptions dopt = dataset_options(s, s.resume ? &resumed : nullptr);
+    if (lead) std::cerr << "train: loading " << s.manifest << "\n";
+    const motion::Manifest manifest = motion::load_manifest(s.manifest);
+    data.emplace(motion::Dataset<T>::load(manifest, dopt));
+    absent = motion::absent_points(*data);
+    if (lead) report_dataset(*data, absent);
+    params.emplace(Net{}, s.seed);
+    if (s.resume) model::load_into(*params, resumed, s.output);
+    trainer.emplace(*params, *data, topt, model::paper_optimizer<T>(topt), std::move(reducer));
+    if (s.resume) trainer->restore(resumed);
+    if (place.ranks > 1)
+      fingerprint = start_fingerprint(run_metadata(s, topt.shard_count()), *data, *params, trainer->state_tensors());
+  } catch (const std::exception& e) {
+    if (place.ranks == 1) throw;
+    problem = e.what();
+  }
+  if (!agree_to_start(place, problem, fingerprint)) return 1;
+  if (place.ranks > 1 && lead)
+    std::cerr << "train: " << place.ranks << " ranks, " << topt.shard_count() << " shards of each mode's batch, "
+              << s.threads << " thread" << (s.threads == 1 ? "" : "s") << " per rank\n";
 
-  model::Parameters<Net> params(Net{}, s.seed);
-  if (s.resume) model::load_into(params, resumed, s.output);
-  model::Trainer<Net> trainer(params, data, topt);
-  if (s.resume) trainer.restore(resumed);
-
-  const model::ModelCard<T> card = trained_card(s, data, topt, absent);
-  LossLog log(s);
+  const model::ModelCard<T> card = trained_card(s, *data, topt, absent);
+  std::optional<LossLog> log;
+  if (lead) log.emplace(s);
 
   model::RunOptions ro;
   ro.steps = s.steps;
-  ro.validate_every = s.validate_every;
+  ro.validate_every = lead ? s.validate_every : 0;  // rank 0 alone validates (on its own, with every shard)
   ro.checkpoint_every = s.checkpoint_every;
   ro.progress = !s.no_progress;
   model::RunHooks hooks;
-  hooks.on_step = [&](const model::StepReport& r) {
-    log.row("train", r.step, r.total, r.trans, r.zero, r.grad_norm, r.lr);
-  };
-  hooks.on_validation = [&](const model::ValidationReport& v) {
-    log.row("val", v.step, v.total, v.trans, v.zero, 0, 0);
-    log.flush();
-  };
-  hooks.save = [&](std::uint64_t step) {
-    const bool last = step == s.steps;
-    if (last && s.slim)
-      model::save_trained(out, params, card);
-    else
-      model::save_trained(out, params, card, trainer.state_tensors());
-    log.flush();
-  };
-  if (trainer.steps_done() >= s.steps) {
-    std::cerr << "train: '" << s.output << "' is already at step " << trainer.steps_done() << " (--steps " << s.steps
-              << ")\n";
+  if (lead) {
+    hooks.on_step = [&](const model::StepReport& r) {
+      log->row("train", r.step, r.total, r.trans, r.zero, r.grad_norm, r.lr);
+    };
+    hooks.on_validation = [&](const model::ValidationReport& v) {
+      log->row("val", v.step, v.total, v.trans, v.zero, 0, 0);
+      log->flush();
+    };
+    hooks.save = [&](std::uint64_t step) {
+      const bool last = step == s.steps;
+      if (last && s.slim)
+        model::save_trained(out, *params, card);
+      else
+        model::save_trained(out, *params, card, trainer->state_tensors());
+      log->flush();
+    };
+  }
+  const std::uint64_t first_step = trainer->steps_done();
+  if (trainer->steps_done() >= s.steps) {
+    if (lead)
+      std::cerr << "train: '" << s.output << "' is already at step " << trainer->steps_done() << " (--steps "
+                << s.steps << ")\n";
     return 0;
   }
   try {
-    model::run_training(trainer, ro, hooks);
+    model::run_training(*trainer, ro, hooks);
   } catch (const model::non_finite_error& e) {
-    throw error(std::string(e.what()) + "; '" + s.output + "' keeps the last good checkpoint");
+    // Every rank computes the same loss and gradient norm, so every rank stops here at the same step.
+    const std::string message = std::string(e.what()) + "; '" + s.output + "' keeps the last good checkpoint";
+    if (place.ranks == 1) throw error(message);
+    stop_together(place, message);
+    return 1;
+  } catch (const std::exception& e) {
+    if (place.ranks == 1) throw;
+    // A failure of this rank alone: the others wait for it in a collective, so the run stops them.
+    std::cerr << "freemo: train: " << place.name() << ": " << e.what() << "; stopping every rank ('" << s.output
+              << "' keeps the last good checkpoint)" << std::endl;
+    place.abort(1);
+    return 1;
   }
-  std::cerr << "train: wrote " << s.output << " (step " << trainer.steps_done() << ")\n";
+  if (lead) std::cerr << "train: wrote " << s.output << " (step " << trainer->steps_done() << ")\n";
+  if constexpr (requires(const Reducer& r) { r.bytes_received(); }) {
+    const std::uint64_t steps = trainer->steps_done() - first_step;
+    if (lead && place.ranks > 1 && steps > 0)
+      std::cerr << "train: rank 0 received " << ProgressBar::fixed(trainer->reducer().bytes_received() / 1e6 / steps, 2)
+                << " MB and sent " << ProgressBar::fixed(trainer->reducer().bytes_sent() / 1e6 / steps, 2)
+                << " MB per step\n";
+  }
   return 0;
 }
+
+#ifdef FREEMO_WITH_MPI
+/// `mpirun -np N freemo train ...`: one model trained by N ranks (distributed/mpi_reducer.hpp), the same file as one
+/// process with the same --shards writes.
+template <class Net>
+int run_on_mpi(const Settings& s) {
+  distributed::MpiSession session;
+  distributed::MpiReducer reducer;
+  Place place;
+  place.rank = reducer.rank();
+  place.ranks = reducer.ranks();
+  place.agree = [](const std::string& text) { return distributed::all_texts(text); };
+  place.abort = [](int status) { distributed::abort_all(status); };
+  return run<Net>(s, reducer, place);
+}
+#endif
 
 }  // namespace train_cli
 
@@ -400,7 +533,18 @@ inline Command add_train(CLI::App& app) {
               throw value_error("train: --manifest is required (unless --resume continues the run in -o)");
             }
             if (settings.steps == 0) throw value_error("train: --steps must be positive");
-            return with_preset(settings.preset, [&]<class Net>() { return train_cli::run<Net>(settings); });
+            return with_preset(settings.preset, [&]<class Net>() {
+              if (model::launched_by_mpi()) {
+#ifdef FREEMO_WITH_MPI
+                return train_cli::run_on_mpi<Net>(settings);
+#else
+                // N copies of a one-process run would all write -o: refuse rather than race.
+                throw value_error("train: started by an MPI launcher, but this freemo was built without MPI "
+                                  "(configure with -DFREEMO_MPI=ON, Debian: libopenmpi-dev)");
+#endif
+              }
+              return train_cli::run<Net>(settings);
+            });
           }};
 }
 

@@ -36,6 +36,8 @@
 #include "freemo/core/random.hpp"
 #include "freemo/io/checkpoint.hpp"
 #include "freemo/model/freemo.hpp"
+#include "freemo/model/gradient_reducer.hpp"
+#include "freemo/model/parallel.hpp"
 #include "freemo/motion/dataset.hpp"
 #include "freemo/nn/precision.hpp"
 #include "freemo/optim/adam.hpp"
@@ -133,38 +135,6 @@ Tensor<T> concat(const std::vector<Part>& parts, Member member, std::size_t coun
   return out;
 }
 
-/// Runs f(i) for i in [0, n) on up to `threads` threads (the caller's included); rethrows the first exception. The
-/// workers run in the caller's product precision.
-template <class F>
-void parallel_for(std::size_t n, std::size_t threads, F&& f) {
-  const std::size_t workers = std::min(threads, n);
-  if (workers <= 1) {
-    for (std::size_t i = 0; i < n; ++i) f(i);
-    return;
-  }
-  std::atomic<std::size_t> next{0};
-  std::exception_ptr failure;
-  std::mutex failure_mutex;
-  const nn::Precision precision = nn::product_precision();
-  auto work = [&] {
-    const nn::ProductPrecision same_precision(precision);
-    for (std::size_t i; (i = next.fetch_add(1)) < n;) {
-      try {
-        f(i);
-      } catch (...) {
-        std::lock_guard<std::mutex> lock(failure_mutex);
-        if (!failure) failure = std::current_exception();
-      }
-    }
-  };
-  std::vector<std::thread> pool;
-  pool.reserve(workers - 1);
-  for (std::size_t k = 1; k < workers; ++k) pool.emplace_back(work);
-  work();
-  for (auto& t : pool) t.join();
-  if (failure) std::rethrow_exception(failure);
-}
-
 inline std::uint64_t derive(std::uint64_t seed, std::uint64_t a, std::uint64_t b = 0) {
   return mix_seed(mix_seed(seed ^ (0x9e3779b97f4a7c15ULL * (a + 1))) ^ (0xbf58476d1ce4e5b9ULL * (b + 1)));
 }
@@ -219,26 +189,42 @@ optim::AdamStepLR<T> paper_optimizer(const TrainOptions& o) {
 }
 
 /// Trains a FreeMo model (`Parameters<Net>`) on a Dataset's training split. Holds the optimiser (`Opt`, a policy of
-/// optim/policy.hpp's role; the paper's Adam + StepLR by default), the step count and the per-shard workspaces; the
-/// model and the dataset must outlive it.
-template <class Net, class Opt = optim::AdamStepLR<typename Net::scalar_type>>
+/// optim/policy.hpp's role; the paper's Adam + StepLR by default), the gradient reducer (`Reducer`,
+/// model/gradient_reducer.hpp: one process by default, MPI ranks with distributed/mpi_reducer.hpp), the step count
+/// and the per-shard workspaces; the model and the dataset must outlive it. With several ranks, every rank holds a
+/// Trainer over the same model and data and calls step() in lockstep; each runs its shards, and every rank ends
+/// each step with the same gradient and so the same model. validate() runs on the calling rank alone.
+template <class Net, class Opt = optim::AdamStepLR<typename Net::scalar_type>, class Reducer = LocalReducer>
 class Trainer {
   static_assert(optim::check_optimizer<Opt, typename Net::scalar_type>(),
                 "Trainer<Net, Opt>: Opt must model freemo::optim::Optimizer (see the message above)");
+  static_assert(check_gradient_reducer<Reducer, typename Net::scalar_type>(),
+                "Trainer<Net, Opt, Reducer>: Reducer must model freemo::model::GradientReducerFor (see above)");
 
  public:
   using T = typename Net::scalar_type;
   using optimizer_type = Opt;
+  using reducer_type = Reducer;
 
   /// With the paper's optimiser at `options`' settings (or, for another policy, its default-constructed value).
   Trainer(Parameters<Net>& model, const motion::Dataset<T>& data, TrainOptions options)
     requires(std::is_same_v<Opt, optim::AdamStepLR<T>> || std::default_initializable<Opt>)
       : Trainer(model, data, options, default_optimizer(options)) {}
 
-  /// With a given optimiser (TrainOptions' lr, betas and lr schedule are then the optimiser's business).
-  Trainer(Parameters<Net>& model, const motion::Dataset<T>& data, TrainOptions options, Opt optimizer)
-      : model_(model), data_(data), opt_(std::move(options)), optim_(std::move(optimizer)) {
+  /// With a given optimiser (TrainOptions' lr, betas and lr schedule are then the optimiser's business) and
+  /// reducer (with N ranks, every mode's batch needs at least N shards: TrainOptions::shards >= N).
+  Trainer(Parameters<Net>& model, const motion::Dataset<T>& data, TrainOptions options, Opt optimizer,
+          Reducer reducer = Reducer{})
+      : model_(model), data_(data), opt_(std::move(options)), optim_(std::move(optimizer)),
+        reducer_(std::move(reducer)) {
     opt_.validate();
+    if (reducer_.ranks() == 0 || reducer_.rank() >= reducer_.ranks())
+      throw value_error("Trainer: the reducer says rank " + std::to_string(reducer_.rank()) + " of " +
+                        std::to_string(reducer_.ranks()));
+    if (opt_.shard_count() < reducer_.ranks())
+      throw value_error("Trainer: " + std::to_string(reducer_.ranks()) + " ranks need at least as many shards of "
+                        "each mode's batch, and the run has " + std::to_string(opt_.shard_count()) +
+                        " (raise --shards; the result depends on the shards, not the ranks)");
     if (data_.dims() != Net::pose_dim)
       throw shape_error("Trainer: the dataset's poses have " + std::to_string(data_.dims()) + " dimensions, the model " +
                         std::to_string(Net::pose_dim));
@@ -264,6 +250,7 @@ class Trainer {
   [[nodiscard]] std::size_t steps_per_epoch() const { return steps_per_epoch_; }
   [[nodiscard]] double lr() const { return optim_.lr(); }
   [[nodiscard]] const Opt& optimizer() const { return optim_; }
+  [[nodiscard]] const Reducer& reducer() const { return reducer_; }
 
   /// The next step of the run: the batches of step `steps_done()` of its epoch plan (value_error when the training
   /// split lacks `batch` windows of either label).
@@ -314,7 +301,10 @@ class Trainer {
     if (!std::isfinite(norm))
       throw non_finite_error("training step " + std::to_string(k + 1) + ": the gradient norm is not finite; the "
                              "model is left as it was before the step");
-    if (Net::buffer_count != 0 && opt_.dropout) merge_running();  // the step succeeds: its statistics stay
+    if (Net::buffer_count != 0 && opt_.dropout) {  // the step succeeds: its statistics stay
+      merge_running();
+      reducer_.broadcast(model_.buffers(), 0);  // rank 0 runs the first shard of each mode, which updates them
+    }
     optim_.step(model_.parameters(), std::span<const T>(g));
     ++step_;
     r.step = step_;
@@ -337,7 +327,7 @@ class Trainer {
     for (std::size_t j = 0; j < n; ++j) {
       data_.fill(plan.trans_batch(j), bt);
       data_.fill(plan.zero_batch(j), bz);
-      const auto [t, z] = run_both(bt, bz, 0x56414c00ULL + j, step_ + 1, false);
+      const auto [t, z] = run_both(bt, bz, 0x56414c00ULL + j, step_ + 1, false, true);
       lt.push_back(t);
       lz.push_back(z);
     }
@@ -382,20 +372,28 @@ class Trainer {
     std::vector<LossGradients<T>> g;
     AlignedVector<T> loss_grads;  ///< the loss's own parameter gradients (a prior with parameters: its slice); else empty
     AlignedVector<T> running;     ///< the running statistics as this mode's first shard updates them
-    std::size_t used = 0;  ///< shards whose gradient buffers the last backward filled
+    bool used = false;            ///< the last backward filled the gradient buffers of shards [lo, hi)
     std::size_t shards = 0, batch = 0;
+    std::size_t lo = 0, hi = 0;   ///< the shards this process runs
     Window<T> whole;
     [[nodiscard]] std::size_t first(std::size_t s) const { return batch * s / shards; }
   };
 
   /// Cuts one mode's batch into its shards (and draws the trans batch's noise for step key k).
-  void prepare(Mode mode, const motion::Batch<T>& batch, std::uint64_t k) {
+  void prepare(Mode mode, const motion::Batch<T>& batch, std::uint64_t k, bool local) {
     ModeState& m = mode_[mode == Mode::trans ? 0 : 1];
     const std::size_t B = batch.size();
     if (B == 0) throw value_error("Trainer: an empty batch");
     const std::size_t S = std::min(opt_.shard_count(), B);
+    const std::size_t N = local ? 1 : reducer_.ranks();
+    if (S < N)
+      throw value_error("Trainer: a batch of " + std::to_string(B) + " windows has " + std::to_string(S) +
+                        " shards, fewer than the " + std::to_string(N) + " ranks");
     m.shards = S;
     m.batch = B;
+    const ShardRange mine = shards_of_rank(S, local ? 0 : reducer_.rank(), N);
+    m.lo = mine.first;
+    m.hi = mine.last;
     Window<T>& whole = m.whole;
     whole.history = batch.pre_poses;
     whole.future = batch.poses;
@@ -409,7 +407,7 @@ class Trainer {
       whole.noise = nn::standard_normal<T>({B, Net::latent_dim}, rng);
     }
     if (m.ws.size() < S) m.ws.resize(S), m.out.resize(S), m.in.resize(S), m.grads.resize(S), m.g.resize(S);
-    for (std::size_t s = 0; s < S; ++s) {
+    for (std::size_t s = m.lo; s < m.hi; ++s) {
       Window<T>& w = m.in[s];
       if (S == 1) {
         w = whole;
@@ -426,21 +424,25 @@ class Trainer {
     }
   }
 
-  /// Both modes' batches: forward (every shard of both modes in parallel), the loss of each mode over its whole
-  /// batch, and, when `backward`, the backward of every shard in parallel. Returns {trans, zero} terms.
+  /// Both modes' batches: forward (this process's shards of both modes in parallel), the loss of each mode over its
+  /// whole batch (every rank gathers every shard's outputs and computes it), and, when `backward`, the backward of
+  /// this process's shards in parallel. `local`: every shard here, whatever the reducer (validation). Returns
+  /// {trans, zero} terms.
   std::pair<LossTerms, LossTerms> run_both(const motion::Batch<T>& trans, const motion::Batch<T>& zero,
-                                           std::uint64_t k, std::uint64_t loss_step, bool backward) {
+                                           std::uint64_t k, std::uint64_t loss_step, bool backward,
+                                           bool local = false) {
     const nn::ProductPrecision precision(opt_.precision);
-    prepare(Mode::trans, trans, k);
-    prepare(Mode::zero, zero, k);
+    prepare(Mode::trans, trans, k, local);
+    prepare(Mode::zero, zero, k, local);
+    const bool spread = !local && reducer_.ranks() > 1;
     const Net& net = model_.net();
     const Weights<T> wts = model_.weights();
-    const std::size_t St = mode_[0].shards, tasks = St + mode_[1].shards;
+    const std::size_t Nt = mode_[0].hi - mode_[0].lo, tasks = Nt + mode_[1].hi - mode_[1].lo;
     const bool update_running = Net::buffer_count != 0 && backward && opt_.dropout;
     if (update_running)
       for (ModeState& m : mode_) m.running.assign(model_.buffers().begin(), model_.buffers().end());
-    auto task = [&](std::size_t i) { return i < St ? std::pair<std::size_t, std::size_t>{0, i}
-                                                   : std::pair<std::size_t, std::size_t>{1, i - St}; };
+    auto task = [&](std::size_t i) { return i < Nt ? std::pair<std::size_t, std::size_t>{0, mode_[0].lo + i}
+                                                   : std::pair<std::size_t, std::size_t>{1, mode_[1].lo + i - Nt}; };
     train_detail::parallel_for(tasks, opt_.threads, [&](std::size_t i) {
       const auto [mi, s] = task(i);
       ModeState& m = mode_[mi];
@@ -474,13 +476,13 @@ class Trainer {
         L[mi] = net.loss(wts, mode, m.whole, m.out[0], opt_.loss, loss_step, backward ? &g : nullptr, loss_grads);
       } else {
         Outputs<T> all;
-        all.prediction = train_detail::concat<T>(m.out, &Outputs<T>::prediction, m.shards);
-        all.rhythm = train_detail::concat<T>(m.out, &Outputs<T>::rhythm, m.shards);
-        all.mu = train_detail::concat<T>(m.out, &Outputs<T>::mu, m.shards);
-        all.logvar = train_detail::concat<T>(m.out, &Outputs<T>::logvar, m.shards);
-        all.z = train_detail::concat<T>(m.out, &Outputs<T>::z, m.shards);
-        all.recon_history = train_detail::concat<T>(m.out, &Outputs<T>::recon_history, m.shards);
-        all.recon_future = train_detail::concat<T>(m.out, &Outputs<T>::recon_future, m.shards);
+        all.prediction = whole_batch(m, &Outputs<T>::prediction, spread);
+        all.rhythm = whole_batch(m, &Outputs<T>::rhythm, spread);
+        all.mu = whole_batch(m, &Outputs<T>::mu, spread);
+        all.logvar = whole_batch(m, &Outputs<T>::logvar, spread);
+        all.z = whole_batch(m, &Outputs<T>::z, spread);
+        all.recon_history = whole_batch(m, &Outputs<T>::recon_history, spread);
+        all.recon_future = whole_batch(m, &Outputs<T>::recon_future, spread);
         L[mi] = net.loss(wts, mode, m.whole, all, opt_.loss, loss_step, backward ? &g : nullptr, loss_grads);
       }
       finite = finite && train_detail::finite_terms(L[mi], mode);
@@ -489,7 +491,7 @@ class Trainer {
         m.g[0] = std::move(g);
         continue;
       }
-      for (std::size_t s = 0; s < m.shards; ++s) {
+      for (std::size_t s = m.lo; s < m.hi; ++s) {
         const std::size_t a = m.first(s), b = m.first(s + 1);
         m.g[s].prediction = train_detail::rows(g.prediction, a, b);
         m.g[s].rhythm = train_detail::rows(g.rhythm, a, b);
@@ -508,10 +510,34 @@ class Trainer {
         buf.assign(Net::parameter_count, T(0));
         net.backward_pass(wts, mi == 0 ? Mode::trans : Mode::zero, m.in[s], m.out[s], m.g[s], buf.data(), m.ws[s]);
       });
-      mode_[0].used = mode_[0].shards;
-      mode_[1].used = mode_[1].shards;
+      mode_[0].used = mode_[1].used = true;
     }
     return {L[0], L[1]};
+  }
+
+  /// One member of a mode's outputs over the whole batch: this process's shards' rows, and with several ranks the
+  /// other ranks' rows gathered from them (every rank then holds the same whole-batch outputs).
+  Tensor<T> whole_batch(ModeState& m, Tensor<T> Outputs<T>::*member, bool spread) {
+    const Tensor<T>& mine = m.out[m.lo].*member;
+    if (mine.dimension() == 0 || mine.size() == 0) return Tensor<T>();  // a member this mode does not fill
+    if (!spread) return train_detail::concat<T>(m.out, member, m.shards);
+    Shape s = shape_of(mine);
+    const std::size_t per_row = mine.size() / s[0];
+    s[0] = m.batch;
+    Tensor<T> all = Tensor<T>::from_shape(s);
+    T* dst = all.data() + m.first(m.lo) * per_row;
+    for (std::size_t i = m.lo; i < m.hi; ++i) {
+      const Tensor<T>& part = m.out[i].*member;
+      if (part.size() != (m.first(i + 1) - m.first(i)) * per_row)
+        throw shape_error("Trainer: shard " + std::to_string(i) + "'s outputs do not have its rows' size");
+      dst = std::copy(part.data(), part.data() + part.size(), dst);
+    }
+    const std::size_t N = reducer_.ranks();
+    std::vector<std::size_t> offsets(N + 1);
+    for (std::size_t r = 0; r <= N; ++r)
+      offsets[r] = (r == N ? m.batch : m.first(shards_of_rank(m.shards, r, N).first)) * per_row;
+    reducer_.all_gather(std::span<T>(all.data(), all.size()), std::span<const std::size_t>(offsets));
+    return all;
   }
 
   /// The step's running statistics: start + (c = 1 update - start) + (c = 0 update - start), in that order.
@@ -523,27 +549,27 @@ class Trainer {
     }
   }
 
-  /// model gradients = sum of the shard buffers, c = 1 shards first, each in shard order, then the loss's own
-  /// gradients of each mode (a fixed order).
+  /// model gradients = sum of the shard buffers, c = 1 shards first, each in shard order (the reducer's ordered
+  /// fold, over the ranks that hold them), then the loss's own gradients of each mode (the same on every rank).
   void sum_gradients() {
     std::span<T> g = model_.gradients();
-    const std::size_t n = g.size(), parts = std::max<std::size_t>(1, opt_.threads);
-    train_detail::parallel_for(parts, opt_.threads, [&](std::size_t p) {
-      const std::size_t a = n * p / parts, b = n * (p + 1) / parts;
-      std::fill(g.begin() + static_cast<std::ptrdiff_t>(a), g.begin() + static_cast<std::ptrdiff_t>(b), T(0));
+    owner_.clear();
+    local_terms_.clear();
+    const std::size_t N = reducer_.ranks();
+    for (const ModeState* m : {&mode_[0], &mode_[1]}) {
+      if (!m->used) continue;
+      for (std::size_t s = 0; s < m->shards; ++s) owner_.push_back(N == 1 ? 0 : rank_of_shard(s, m->shards, N));
+      for (std::size_t s = m->lo; s < m->hi; ++s) local_terms_.push_back(m->grads[s].data());
+    }
+    reducer_.ordered_sum(std::span<const T* const>(local_terms_), std::span<const std::size_t>(owner_), g,
+                         opt_.threads);
+    if constexpr (Net::prior_has_parameters) {
+      const std::size_t n = g.size();
       for (const ModeState* m : {&mode_[0], &mode_[1]})
-        for (std::size_t s = 0; s < m->used; ++s) {
-          const T* src = m->grads[s].data();
-          for (std::size_t i = a; i < b; ++i) g[i] += src[i];
-        }
-      if constexpr (Net::prior_has_parameters) {
-        const std::size_t lo = std::max(a, Net::prior_offset),
-                          hi = std::min(b, Net::prior_offset + Net::prior_parameter_count);
-        for (const ModeState* m : {&mode_[0], &mode_[1]})
-          if (m->used && m->loss_grads.size() == n)
-            for (std::size_t i = lo; i < hi; ++i) g[i] += m->loss_grads[i];
-      }
-    });
+        if (m->used && m->loss_grads.size() == n)
+          for (std::size_t i = Net::prior_offset; i < Net::prior_offset + Net::prior_parameter_count; ++i)
+            g[i] += m->loss_grads[i];
+    }
   }
 
   Parameters<Net>& model_;
@@ -557,6 +583,9 @@ class Trainer {
   }
 
   Opt optim_;
+  Reducer reducer_;
+  std::vector<std::size_t> owner_;     ///< sum_gradients: the rank of each gradient term
+  std::vector<const T*> local_terms_;  ///< sum_gradients: this process's terms, in order
   std::uint64_t step_ = 0;
   std::size_t steps_per_epoch_ = 0;
   std::optional<motion::EpochPlan> plan_;
@@ -590,8 +619,8 @@ struct RunHooks {
 /// Steps `trainer` to `options.steps` with a progress bar (loss terms, steps per second, time left), validation and
 /// checkpoints. A non-finite loss or gradient stops it with non_finite_error (from Trainer::step) before anything
 /// of that step is saved.
-template <class Net>
-void run_training(Trainer<Net>& trainer, const RunOptions& options, const RunHooks& hooks = {}) {
+template <class Net, class Opt, class Reducer>
+void run_training(Trainer<Net, Opt, Reducer>& trainer, const RunOptions& options, const RunHooks& hooks = {}) {
   const std::uint64_t first = trainer.steps_done();
   ProgressBar bar("train", static_cast<std::size_t>(options.steps), "steps/s", options.progress);
   std::string val_text;
