@@ -89,18 +89,19 @@ foreach(_t test_render test_render_video test_render_page)
 endforeach()
 
 # ---- compile-fail tests: contract violations must be rejected with our message -----------------------------------
-# Each case is built on demand (EXCLUDE_FROM_ALL) by two tests: `compile_fail.<case>` (WILL_FAIL: the build must fail)
-# and `compile_fail.<case>.message` (the failure must carry the expected static_assert text).
+# In the Release configuration only: they check what the compiler says, which the sanitizers do not change (and each
+# is a compile of its own, one at a time).
+if(NOT FREEMO_SANITIZE)
+# Each case is built on demand (EXCLUDE_FROM_ALL) by one test, `compile_fail.<case>`: the build must fail, and with
+# the expected static_assert text in the compiler's output (expect_compile_error.cmake), so a case that breaks for an
+# unrelated reason cannot pass.
 function(freemo_compile_fail case expected)
   add_executable(compile_fail_${case} EXCLUDE_FROM_ALL compile_fail/${case}.cpp)
   target_link_libraries(compile_fail_${case} PRIVATE freemo::freemo freemo_project_flags)
   add_test(NAME compile_fail.${case}
-           COMMAND ${CMAKE_COMMAND} --build ${CMAKE_BINARY_DIR} --target compile_fail_${case})
-  set_tests_properties(compile_fail.${case} PROPERTIES WILL_FAIL TRUE RESOURCE_LOCK freemo_build_tree)
-  add_test(NAME compile_fail.${case}.message
            COMMAND ${CMAKE_COMMAND} -DBUILD_DIR=${CMAKE_BINARY_DIR} -DTARGET=compile_fail_${case}
                    "-DEXPECTED=${expected}" -P ${CMAKE_CURRENT_SOURCE_DIR}/compile_fail/expect_compile_error.cmake)
-  set_tests_properties(compile_fail.${case}.message PROPERTIES RESOURCE_LOCK freemo_build_tree)
+  set_tests_properties(compile_fail.${case} PROPERTIES RESOURCE_LOCK freemo_build_tree)
 endfunction()
 
 freemo_compile_fail(not_a_layer "freemo layer contract: the type has no member `using scalar_type")
@@ -121,6 +122,7 @@ freemo_compile_fail(rhythm_generator_without_sizes
 freemo_compile_fail(branch_latent_mismatch "PoseModeBranch: posterior, latent decoder and prior must agree on latent_dim")
 freemo_compile_fail(freemo_branches_swapped "freemo FreeMo: the pose-mode branch (first argument) needs")
 freemo_compile_fail(optimizer_without_restore "freemo Optimizer: missing `void restore(const io::Checkpoint&)`")
+freemo_compile_fail(reducer_without_ordered_sum "GradientReducer: needs `ordered_sum(std::span<const T* const> local")
 freemo_compile_fail(loss_term_without_value "freemo LossTerm: missing `double value(Mode, const Window<T>&")
 freemo_compile_fail(streaming_detector_without_decide "freemo StreamingSwitchDetector: missing `int decide(")
 freemo_compile_fail(labeller_without_label "freemo TrainingLabeller: missing `int label(const Tensor<T>& window")
@@ -144,6 +146,7 @@ set_tests_properties(compile_fail.model_control_builds PROPERTIES RESOURCE_LOCK 
                      FIXTURES_SETUP cf_model_control)
 add_test(NAME compile_fail.model_control_runs COMMAND compile_ok_model_roles)
 set_tests_properties(compile_fail.model_control_runs PROPERTIES FIXTURES_REQUIRED cf_model_control)
+endif()
 
 # ---- the installed package works for a project outside the kit ------------------------------------------------------
 # In the Release configuration only: the test installs the headers and builds a consumer with its own flags, so the

@@ -12,6 +12,7 @@
 
 #include <csignal>
 #include <chrono>
+#include <cstdint>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -105,6 +106,35 @@ TEST_CASE("read_audio: a device is refused, and a file longer than max_frames is
   CHECK_THROWS_WITH_AS(audio::read_audio(speech, o), doctest::Contains("over the limit of 1000"), format_error);
   o.max_frames = all.samples.size();
   CHECK(audio::read_audio(speech, o).samples.size() == all.samples.size());
+}
+
+TEST_CASE("read_audio: a header's absurd sample rate that leaves no sample at the target rate is refused") {
+  // 16,000 frames declared at 2^31 - 1 Hz: 7.5 microseconds of sound, nothing at 16 kHz.
+  const std::uint32_t rate = 2147483647u, bytes = 32000;
+  std::string wav = "RIFF";
+  auto u32 = [&](std::uint32_t v) { for (int i = 0; i < 4; ++i) wav += static_cast<char>((v >> (8 * i)) & 0xff); };
+  auto u16 = [&](std::uint16_t v) { wav += static_cast<char>(v & 0xff); wav += static_cast<char>(v >> 8); };
+  u32(36 + bytes);
+  wav += "WAVEfmt ";
+  u32(16);
+  u16(1);  // PCM
+  u16(1);  // mono
+  u32(rate);
+  u32(rate * 2u);  // bytes per second (wraps, as a damaged header's may)
+  u16(2);
+  u16(16);
+  wav += "data";
+  u32(bytes);
+  wav += std::string(bytes, '\x01');
+  const fs::path path = scratch("absurd_rate.wav");
+  { std::ofstream(path, std::ios::binary) << wav; }
+  CHECK_THROWS_WITH_AS(audio::read_audio(path), doctest::Contains("not one sample at 16000"), format_error);
+  CHECK_THROWS_WITH_AS(audio::read_audio_memory(wav, "absurd_rate.wav"), doctest::Contains("2147483647 Hz"),
+                       format_error);
+  audio::ReadOptions keep;
+  keep.sample_rate = 0;  // at the file's own rate it is what the file holds
+  CHECK(audio::read_audio(path, keep).samples.size() == 16000);
+  fs::remove(path);
 }
 
 TEST_CASE("non-finite values are refused, naming where: a float WAV holding NaN, BVH values that overflow") {

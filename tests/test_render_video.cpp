@@ -204,7 +204,11 @@ TEST_CASE("errors: missing ffmpeg, unreadable sound, ffmpeg failing; no output a
                        io_error);
   o = no_text();
   o.audio = tmp.path / "none.wav";
-  CHECK_THROWS_AS(render_video(layout, tmp.path / "x.mp4", o), io_error);
+  CHECK_THROWS_WITH_AS(render_video(layout, tmp.path / "x.mp4", o), doctest::Contains("none.wav': no such file"),
+                       io_error);
+  o.audio = "/dev/zero";  // a device is not read (ffmpeg would read it for ever)
+  CHECK_THROWS_WITH_AS(render_video(layout, tmp.path / "x.mp4", o),
+                       doctest::Contains("'/dev/zero': it is not a regular file"), io_error);
   // A file that is not sound: ffmpeg fails, its message is in the error.
   const fs::path junk = tmp.path / "junk.wav";
   io::write_file_atomically(junk, "this is not a sound file");

@@ -40,6 +40,11 @@ foreach(_src IN LISTS _freemo_extensions)
   add_executable(extend_${_name} "${_src}")
   target_link_libraries(extend_${_name} PRIVATE freemo::freemo freemo_extension_flags)
   target_include_directories(extend_${_name} PRIVATE "${CMAKE_CURRENT_SOURCE_DIR}")
+  if(NOT CMAKE_SOURCE_DIR STREQUAL CMAKE_CURRENT_SOURCE_DIR AND NOT FREEMO_SANITIZE)
+    # In the kit's tree the programs are tests of correctness on small models (each runs in about a second): -O1
+    # (after the build type's -O3, so it wins) builds them in two thirds of the time with the same checks.
+    target_compile_options(extend_${_name} PRIVATE -O1)
+  endif()
   add_test(NAME extend.${_name} COMMAND extend_${_name} "${FREEMO_EXTEND_MANIFEST}")
   set_tests_properties(extend.${_name} PROPERTIES PASS_REGULAR_EXPRESSION "extension ${_name}: all checks passed")
 endforeach()

@@ -18,7 +18,7 @@ import re
 import sys
 
 # The library headers each linked target provides. A header in <> that is neither one of these nor part of the C++
-# standard library or the POSIX system headers below is an unknown dependency.
+# standard library, the POSIX system headers or the compiler's own headers below is an unknown dependency.
 LIBRARY_HEADERS = {
     "Eigen3::Eigen": ["Eigen/", "unsupported/Eigen/"],
     "xtensor": ["xtensor/", "xtl/"],
@@ -35,6 +35,7 @@ SYSTEM_HEADERS = {
     "assert.h", "dirent.h", "dlfcn.h", "errno.h", "fcntl.h", "limits.h", "math.h", "poll.h", "sched.h",
     "signal.h", "spawn.h", "stddef.h", "stdint.h", "stdio.h", "stdlib.h", "string.h", "strings.h", "termios.h",
     "time.h", "unistd.h",
+    "immintrin.h",  # the compiler's x86 intrinsics (GCC and Clang ship it; nn/bf16_gemm.hpp), no library
 }
 SYSTEM_PREFIXES = ("sys/", "arpa/", "netinet/")
 TABLE_TITLE = "Headers by target"

@@ -83,10 +83,9 @@ if(DEFINED KIT_SOURCE_DIR AND EXISTS "${KIT_SOURCE_DIR}/examples/extend/CMakeLis
   run("${CMAKE_COMMAND}" -S "${KIT_SOURCE_DIR}/examples/extend" -B "${WORK_DIR}/build-extend"
       -DCMAKE_BUILD_TYPE=Release "-DCMAKE_PREFIX_PATH=${prefix}" "-Dfreemo_DIR=${package_dir}"
       "-DCMAKE_CXX_FLAGS=${flags}" "-DCMAKE_CXX_FLAGS_RELEASE=-O1 -DNDEBUG"
-      "-DFREEMO_EXTEND_ONLY=gru_encoder;mixture_prior")  # -O1: the in-tree build already
-                                                                              # compiles them at -O3; this proves they
-                                                                              # build against the package, in a
-                                                                              # third of the time
+      "-DFREEMO_EXTEND_ONLY=gru_encoder;mixture_prior")  # two of them, at -O1: the in-tree build
+                                                                              # builds and runs them all; this proves
+                                                                              # they build against the package
   run("${CMAKE_COMMAND}" --build "${WORK_DIR}/build-extend" --parallel 2)
   get_filename_component(cmake_bin "${CMAKE_COMMAND}" DIRECTORY)
   find_program(CTEST ctest HINTS "${cmake_bin}" NO_DEFAULT_PATH)

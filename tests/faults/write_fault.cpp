@@ -128,15 +128,19 @@ int open64(const char* path, int flags, ...) {
 }
 
 // openat with a directory descriptor and a relative path is passed through (the kit opens by full path).
+static int open_at(const char* real_name, int dirfd, const char* path, int flags, mode_t mode) {
+  const bool by_path = dirfd == AT_FDCWD || path[0] == '/';
+  if (by_path && refuses_creation(path, flags)) return refuse(EROFS);
+  const int fd = real<int (*)(int, const char*, int, ...)>(real_name)(dirfd, path, flags, mode);
+  return by_path ? track(fd, path) : fd;
+}
+
 int openat(int dirfd, const char* path, int flags, ...) {
   va_list ap;
   va_start(ap, flags);
   const mode_t mode = mode_argument(flags, ap);
   va_end(ap);
-  const bool by_path = dirfd == AT_FDCWD || path[0] == '/';
-  if (by_path && refuses_creation(path, flags)) return refuse(EROFS);
-  const int fd = real<int (*)(int, const char*, int, ...)>("openat")(dirfd, path, flags, mode);
-  return by_path ? track(fd, path) : fd;
+  return open_at("openat", dirfd, path, flags, mode);
 }
 
 int openat64(int dirfd, const char* path, int flags, ...) {
@@ -144,10 +148,7 @@ int openat64(int dirfd, const char* path, int flags, ...) {
   va_start(ap, flags);
   const mode_t mode = mode_argument(flags, ap);
   va_end(ap);
-  const bool by_path = dirfd == AT_FDCWD || path[0] == '/';
-  if (by_path && refuses_creation(path, flags)) return refuse(EROFS);
-  const int fd = real<int (*)(int, const char*, int, ...)>("openat64")(dirfd, path, flags, mode);
-  return by_path ? track(fd, path) : fd;
+  return open_at("openat64", dirfd, path, flags, mode);
 }
 
 int creat(const char* path, mode_t mode) { return open(path, O_WRONLY | O_CREAT | O_TRUNC, mode); }

@@ -29,6 +29,7 @@
 #include <fstream>
 #include <memory>
 #include <optional>
+#include <sstream>
 #include <string>
 #include <string_view>
 #include <system_error>
@@ -345,6 +346,13 @@ inline Audio decode_sound(SNDFILE* f, const SF_INFO& sf, const std::string& name
   out.sample_rate = static_cast<double>(sf.samplerate);
   if (options.sample_rate > 0 && options.sample_rate != out.sample_rate) {
     out.samples = resample(mono, out.sample_rate, options.sample_rate, options.quality);
+    // A few frames at an absurd rate (a damaged header: 2^31 - 1 Hz) are microseconds of sound: no sample is left.
+    if (out.samples.empty()) {
+      std::ostringstream why;
+      why << "audio file '" << name << "' holds " << total << " frames at " << sf.samplerate << " Hz ("
+          << out.source.duration << " s): not one sample at " << options.sample_rate << " Hz";
+      throw format_error(why.str());
+    }
     out.sample_rate = options.sample_rate;
   } else {
     out.samples = std::move(mono);

@@ -10,6 +10,14 @@
 // rank, 3 x (N - 1) / N of the gradient's bytes, against 2 x (N - 1) / N for a ring all-reduce.
 #pragma once
 
+// The C API only: Open MPI's and MPICH's deprecated C++ bindings are left out (they slow every compile, and warn
+// under -Wextra).
+#ifndef OMPI_SKIP_MPICXX
+#define OMPI_SKIP_MPICXX 1
+#endif
+#ifndef MPICH_SKIP_MPICXX
+#define MPICH_SKIP_MPICXX 1
+#endif
 #include <mpi.h>
 
 #include <algorithm>

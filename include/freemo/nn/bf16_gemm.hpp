@@ -35,6 +35,15 @@
 
 #include "freemo/core/error.hpp"
 
+// GCC 12's AVX-512 intrinsics trip its own -Wmaybe-uninitialized inside _mm512_undefined_epi32 when they are inlined
+// into the kernels below (GCC bug 105593, fixed in GCC 13): silenced here, so that a program including the kit with
+// -Wall -Werror builds.
+#if defined(__GNUC__) && !defined(__clang__) && __GNUC__ < 13
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#define FREEMO_BF16_DIAGNOSTICS_PUSHED 1
+#endif
+
 namespace freemo::nn::detail::bf16 {
 
 using Buffer = std::vector<std::uint16_t, Eigen::aligned_allocator<std::uint16_t>>;
@@ -519,3 +528,8 @@ class Bf16Weight {
 };
 
 }  // namespace freemo::nn::detail::bf16
+
+#ifdef FREEMO_BF16_DIAGNOSTICS_PUSHED
+#pragma GCC diagnostic pop
+#undef FREEMO_BF16_DIAGNOSTICS_PUSHED
+#endif

@@ -87,8 +87,12 @@ inline VideoReport render_video(const Layout& layout, const std::filesystem::pat
     throw io_error("'" + o.ffmpeg + "' was not found on PATH: video output needs ffmpeg (Debian package ffmpeg)");
   if (o.format == VideoFormat::mp4 && !o.audio.empty()) {
     std::error_code ec;
-    if (!std::filesystem::is_regular_file(o.audio, ec))
+    const auto st = std::filesystem::status(o.audio, ec);
+    if (!std::filesystem::exists(st))
       throw io_error("cannot read audio '" + o.audio.string() + "': no such file");
+    if (!std::filesystem::is_regular_file(st))
+      throw io_error("cannot read audio '" + o.audio.string() + "': it is not a regular file (a device, a FIFO or a "
+                     "folder)");
   }
   if (!out.has_filename()) throw io_error("cannot write '" + out.string() + "': the path names no file");
   const std::filesystem::path dir = out.has_parent_path() ? out.parent_path() : std::filesystem::path(".");
