@@ -44,6 +44,9 @@ foreach(_src IN LISTS _freemo_extensions)
     # In the kit's tree the programs are tests of correctness on small models (each runs in about a second): -O1
     # (after the build type's -O3, so it wins) builds them in two thirds of the time with the same checks.
     target_compile_options(extend_${_name} PRIVATE -O1)
+    if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
+      target_compile_options(extend_${_name} PRIVATE -Wno-uninitialized)  # at -O1 GCC bug 105593 reads so
+    endif()
   endif()
   add_test(NAME extend.${_name} COMMAND extend_${_name} "${FREEMO_EXTEND_MANIFEST}")
   set_tests_properties(extend.${_name} PROPERTIES PASS_REGULAR_EXPRESSION "extension ${_name}: all checks passed")
