@@ -4,7 +4,7 @@
 
 CHECK is one of
   same-file     N = 2 ranks write the byte-identical model file of one process with the same --shards (2, and 3:
-                one shard on rank 0 and two on rank 1), at 1 and 2 threads per rank
+                one shard on rank 0 and two on rank 1), at 1 and 2 threads per rank, and over TCP alone
   resume        a one-process run of 2 steps resumed to 4 on 2 ranks, and a 2-rank run resumed on one process, both
                 equal the uninterrupted one-process run of 4 steps
   killed-rank   rank 1 SIGKILLed during training with --checkpoint-every 1: every rank stops within seconds, the
@@ -40,10 +40,13 @@ def ok(message):
     print("ok: " + message, flush=True)
 
 
-def mpirun(ranks, env=None):
-    """The launcher on this machine alone: loopback TCP and shared memory, more ranks than cores allowed."""
-    cmd = ["mpirun", "--oversubscribe", "--mca", "btl", "self,vader,tcp", "--mca", "btl_tcp_if_include", "lo",
+def mpirun(ranks, env=None, transports="self,vader,tcp"):
+    """The launcher on this machine alone: loopback TCP and shared memory (or the transports given: "self,tcp" is
+    what ranks on different machines use), more ranks than cores allowed."""
+    cmd = ["mpirun", "--oversubscribe", "--mca", "btl", transports, "--mca", "btl_tcp_if_include", "lo",
            "--mca", "oob_tcp_if_include", "lo"]
+    if "vader" not in transports:
+        cmd += ["--mca", "pml", "ob1"]  # the byte transfer layers above, not UCX's own choice
     if os.geteuid() == 0:
         cmd.append("--allow-run-as-root")
     for name in env or []:
@@ -94,6 +97,11 @@ def check_same_file(args, options, work):
             if r.stdout.count("train: wrote") != 1 or r.stdout.count("train: loading") != 1:
                 fail(f"2 ranks: more than rank 0 reports the run:\n{r.stdout}")
             same_bytes(one, two, f"2 ranks x {threads} thread(s), --shards {shards}")
+    # The ranks over TCP alone (no shared memory), as between machines.
+    tcp = work / "two_tcp.freemo"
+    must(run(mpirun(2, transports="self,tcp") + [args.freemo, "train"] + options +
+             ["--steps", "3", "--shards", "2", "--threads", "1", "-o", str(tcp)]), "2 ranks over TCP")
+    same_bytes(work / "one_s2.freemo", tcp, "2 ranks over loopback TCP only, --shards 2")
 
 
 def check_resume(args, options, work):
