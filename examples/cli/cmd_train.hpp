@@ -285,7 +285,7 @@ class LossLog {
 };
 
 /// Where this process stands in a run: one process, or rank `rank` of `ranks` MPI processes training one model
-/// (train_mpi.hpp). `agree` gives every rank's text to every rank (collective); `abort` stops every rank.
+/// (run_on_mpi below). `agree` gives every rank's text to every rank (collective); `abort` stops every rank.
 struct Place {
   std::size_t rank = 0, ranks = 1;
   std::function<std::vector<std::string>(const std::string&)> agree;

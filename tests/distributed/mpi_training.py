@@ -73,8 +73,9 @@ def same_bytes(a, b, what):
     ok(f"{what}: same bytes as the one-process run")
 
 
-def train(args, options, out, steps, shards, threads=1, ranks=None, extra=(), env=None, env_names=None):
-    cmd = ([] if ranks is None else mpirun(ranks, env_names)) + [args.freemo, "train"] + options + [
+def train(args, options, out, steps, shards, threads=1, ranks=None, extra=(), env=None, env_names=None,
+          transports="self,vader,tcp"):
+    cmd = ([] if ranks is None else mpirun(ranks, env_names, transports)) + [args.freemo, "train"] + options + [
         "--steps", str(steps), "--shards", str(shards), "--threads", str(threads), "-o", str(out)] + list(extra)
     return run(cmd, env=env)
 
@@ -99,8 +100,7 @@ def check_same_file(args, options, work):
             same_bytes(one, two, f"2 ranks x {threads} thread(s), --shards {shards}")
     # The ranks over TCP alone (no shared memory), as between machines.
     tcp = work / "two_tcp.freemo"
-    must(run(mpirun(2, transports="self,tcp") + [args.freemo, "train"] + options +
-             ["--steps", "3", "--shards", "2", "--threads", "1", "-o", str(tcp)]), "2 ranks over TCP")
+    must(train(args, options, tcp, 3, 2, ranks=2, transports="self,tcp"), "2 ranks over TCP")
     same_bytes(work / "one_s2.freemo", tcp, "2 ranks over loopback TCP only, --shards 2")
 
 

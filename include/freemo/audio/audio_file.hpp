@@ -10,7 +10,7 @@
 //     the scale python_speech_features' caller and Kaldi use. The MFCC presets take the [-1, 1] samples and scale
 //     them themselves (mfcc_options.hpp).
 //
-// read_audio_memory decodes the bytes of a file held in memory (libsndfile's virtual I/O) with the same checks.
+// read_audio_memory decodes the bytes of a file held in memory (libsndfile's SF_VIRTUAL_IO callbacks) with the same checks.
 //
 // Errors (never a crash): a missing path or a directory -> io_error; an empty (0-byte) file, a file libsndfile does
 // not recognise, a file with no audio frames, or a truncated file (fewer frames decodable than the header declares,
@@ -197,7 +197,7 @@ inline SndfilePtr open_sound(const std::filesystem::path& path, SF_INFO& info) {
   return checked_sound(f, info, name, f ? std::string() : file_head(path));
 }
 
-/// The bytes of an audio file held in memory, read through libsndfile's virtual I/O (sf_open_virtual).
+/// The bytes of an audio file held in memory, read through libsndfile's SF_VIRTUAL_IO callbacks (sf_open_virtual).
 struct MemoryStream {
   std::string_view bytes;
   sf_count_t pos = 0;
@@ -371,7 +371,8 @@ inline Audio read_audio(const std::filesystem::path& path, const ReadOptions& op
 }
 
 /// read_audio for the bytes of an audio file held in memory (any format libsndfile reads from a file, through its
-/// virtual I/O), with the same checks and errors; `source` names the bytes in messages and in Audio::source.path.
+/// SF_VIRTUAL_IO callbacks), with the same checks and errors; `source` names the bytes in messages and in
+/// Audio::source.path.
 inline Audio read_audio_memory(std::string_view bytes, const std::string& source = "<memory>",
                                const ReadOptions& options = {}) {
   detail::check_read_options(options);
