@@ -34,7 +34,7 @@ set(FREEMO_TEST_GROUP_parity test_parity_optim test_parity_conv test_parity_norm
 set(FREEMO_TEST_GROUP_layers test_conv test_norm test_dropout test_loss test_composition test_user_layer test_optim
                              test_threads test_checkpoint test_attention)
 set(FREEMO_TEST_GROUP_motion test_dataset test_motion_io test_motion_real_data test_motion_ted test_skeleton
-                             test_normalize test_bvh test_auto_label test_npy)
+                             test_official_checkpoint test_normalize test_bvh test_auto_label test_npy)
 set(FREEMO_TEST_GROUP_audio test_mfcc test_resample test_mfcc_streaming test_prosody test_audio_file test_textgrid)
 
 file(GLOB _freemo_test_sources CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/test_*.cpp")

@@ -10,6 +10,7 @@
 #pragma once
 
 #include <array>
+#include <cmath>
 #include <cstddef>
 #include <cstdint>
 #include <optional>
@@ -555,6 +556,25 @@ struct FreeMo {
       z = Tensor<T>::from_shape({e.shape()[0], latent_dim});
       z.fill(T(0));
     }
+    decode_step(ctx, w, mode, e, z, audio, steps, motion, ws);
+  }
+
+  /// One inference step with the latent given: `z` (B, latent) is used as it is in either mode (the official
+  /// module's forward with an explicit z: a draw of the prior at c = 1, zeros at c = 0); zero mode adds G_r(audio).
+  void predict_with_latent(Weights<T> w, Mode mode, const Tensor<T>& previous, const Tensor<T>& audio,
+                           const Tensor<T>& z, std::size_t steps, Tensor<T>& motion, Workspace& ws) const {
+    const Context ctx{};
+    Tensor<T> e;
+    pose.encoder.forward(ctx, enc_w(w), previous, e, ws.enc_his);
+    require_shape("FreeMo::predict_with_latent", "z", z, {e.shape()[0], latent_dim});
+    for (auto v : z)
+      if (!std::isfinite(static_cast<double>(v))) throw value_error("FreeMo::predict_with_latent: z is not finite");
+    decode_step(ctx, w, mode, e, z, audio, steps, motion, ws);
+  }
+
+ private:
+  void decode_step(const Context& ctx, Weights<T> w, Mode mode, const Tensor<T>& e, const Tensor<T>& z,
+                   const Tensor<T>& audio, std::size_t steps, Tensor<T>& motion, Workspace& ws) const {
     pose.latent_decoder.forward(ctx, lat_w(w), z, e, ws.code, ws.lat);
     pose.decoder.forward(ctx, dec_w(w), ws.code, steps, motion, ws.dec);
     if (mode == Mode::zero) {
