@@ -70,6 +70,29 @@ TEST_CASE("the three torch.save layouts of the official trainer read to the same
   CHECK(w->dtype == io::TorchDtype::float32);
 }
 
+TEST_CASE("strided views, float64, pickle protocol 4 and Adam state in the checkpoint read as PyTorch has them") {
+  const auto seed = [](const char* name) {
+    return io::read_torch_file(std::filesystem::path(FREEMO_SOURCE_DIR) / "tests/fuzz/corpus/torch" / name);
+  };
+  const io::TorchFile strided = seed("seed-strided.pt");  // torch.arange(12.).reshape(3, 4).t()
+  REQUIRE(strided.state_dict.size() == 1);
+  CHECK(strided.state_dict[0].second.shape == Shape{4, 3});
+  CHECK(strided.state_dict[0].second.values<double>() == std::vector<double>{0, 4, 8, 1, 5, 9, 2, 6, 10, 3, 7, 11});
+  const io::TorchFile base = seed("seed-state-dict.pt");
+  for (const char* other : {"seed-state-dict-legacy.pt", "seed-protocol4.pt", "seed-float64.pt", "seed-training.pt",
+                            "seed-training-legacy.pt"}) {
+    CAPTURE(other);
+    const io::TorchFile f = seed(other);
+    REQUIRE(f.state_dict.size() == base.state_dict.size());
+    for (std::size_t i = 0; i < f.state_dict.size(); ++i) {
+      CHECK(f.state_dict[i].first == base.state_dict[i].first);
+      CHECK(f.state_dict[i].second.values<float>() == base.state_dict[i].second.values<float>());
+    }
+  }
+  CHECK(seed("seed-float64.pt").state_dict[0].second.dtype == io::TorchDtype::float64);
+  CHECK(seed("seed-training-legacy.pt").global_steps == 1234);
+}
+
 TEST_CASE("the kit's forward of one chunk equals the official module's in both modes (1e-4 relative)") {
   const io::TorchFile file = io::read_torch_file(golden_path("checkpoint.pt"));
   auto params = std::make_unique<model::Parameters<Tiny>>();

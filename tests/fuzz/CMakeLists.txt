@@ -8,7 +8,7 @@
 # harness throw anything but a kit exception, crash, or trip a sanitizer.
 option(FREEMO_BUILD_FUZZERS "Build the libFuzzer programs of tests/fuzz/ (needs clang)" OFF)
 
-set(FREEMO_FUZZ_HARNESSES audio bvh checkpoint csv json_motion manifest norm_stats npy openpose textgrid)
+set(FREEMO_FUZZ_HARNESSES audio bvh checkpoint csv json_motion manifest norm_stats npy openpose textgrid torch)
 set(_corpus "${CMAKE_CURRENT_SOURCE_DIR}/corpus")
 # libsndfile leaks inside libvorbis on some malformed Ogg files (lsan-libsndfile.supp); the kit cannot free that.
 set(_audio_environment

@@ -18,14 +18,14 @@ if [ $# -lt 1 ] || ! [[ $1 =~ ^[0-9]+$ ]]; then
   exit 2
 fi
 seconds=$1; shift
-all=(audio bvh checkpoint csv json_motion manifest norm_stats npy openpose textgrid)
+all=(audio bvh checkpoint csv json_motion manifest norm_stats npy openpose textgrid torch)
 harnesses=("$@")
 [ ${#harnesses[@]} -eq 0 ] && harnesses=("${all[@]}")
 build=build-fuzz
 # Inputs are kept small (bytes) so each harness runs many times a second; every seed's structure fits (a longer seed
 # is cut to this length for mutation, and the replay test still reads it whole).
 declare -A max_len=([audio]=2048 [bvh]=1024 [checkpoint]=1024 [csv]=512 [json_motion]=2048 [manifest]=512
-                    [norm_stats]=512 [npy]=512 [openpose]=2048 [textgrid]=1024)
+                    [norm_stats]=512 [npy]=512 [openpose]=2048 [textgrid]=1024 [torch]=4096)
 generator=()
 command -v ninja >/dev/null && generator=(-G Ninja)
 

@@ -14,6 +14,9 @@ output (T, B, 108); MFCC (B, 13, 100).
       prints the state dict at the paper's widths, one 'name [shape]' a line, and the parameter count
   /usr/bin/python3 tests/reference/official_freemo.py make-paper OUT.pt [--legacy] [--seed N]
       a checkpoint of the paper model at its widths with random weights (as the official trainer saves it)
+  /usr/bin/python3 tests/reference/official_freemo.py fuzz-seeds [OUT_DIR]
+      small torch.save files for the fuzz harness (default tests/fuzz/corpus/torch): state dicts of Linear(3, 2) +
+      LayerNorm(2) in the ZIP and legacy formats, a training checkpoint with Adam state, pickle protocol 4, float64
   /usr/bin/python3 tests/reference/official_freemo.py forward CKPT.pt INPUTS.npz OUT.npz
       the official module's outputs of both modes for the inputs (history, mfcc, z), eval mode
 """
@@ -198,12 +201,34 @@ def golden(out_dir):
         np.save(os.path.join(out_dir, name + ".npy"), t.numpy())
 
 
+def fuzz_seeds(out_dir):
+    os.makedirs(out_dir, exist_ok=True)
+    torch.manual_seed(3)
+    m = nn.Sequential(nn.Linear(3, 2), nn.LayerNorm(2)).float()
+    opt = torch.optim.Adam(m.parameters(), lr=1e-4)
+    m(torch.randn(4, 3)).sum().backward()
+    opt.step()
+    sd = m.state_dict()
+    p = lambda name: os.path.join(out_dir, name)  # noqa: E731
+    torch.save(sd, p("seed-state-dict.pt"))
+    torch.save(sd, p("seed-state-dict-legacy.pt"), _use_new_zipfile_serialization=False)
+    ckpt = {"generator": sd, "generator_optim": opt.state_dict(), "epoch": 3, "global_steps": 1234}
+    torch.save(ckpt, p("seed-training.pt"))
+    torch.save(ckpt, p("seed-training-legacy.pt"), _use_new_zipfile_serialization=False)
+    torch.save(sd, p("seed-protocol4.pt"), pickle_protocol=4)
+    torch.save({k: v.double() for k, v in sd.items()}, p("seed-float64.pt"))
+    torch.save({"weight": torch.arange(12.0).reshape(3, 4).t()}, p("seed-strided.pt"))  # a non-contiguous view
+
+
 def main():
     cmd = sys.argv[1] if len(sys.argv) > 1 else ""
     torch.set_num_threads(1)
     if cmd == "golden":
         golden(sys.argv[2] if len(sys.argv) > 2 else os.path.join(os.path.dirname(__file__), "..", "golden",
                                                                    "official_tiny"))
+    elif cmd == "fuzz-seeds":
+        fuzz_seeds(sys.argv[2] if len(sys.argv) > 2 else os.path.join(os.path.dirname(__file__), "..", "fuzz",
+                                                                       "corpus", "torch"))
     elif cmd == "names":
         m = Generator(PAPER)
         for k, v in m.state_dict().items():

@@ -105,6 +105,15 @@ struct TorchTensor {
   std::string location = "cpu";
 
   [[nodiscard]] std::size_t size() const { return element_count(shape); }
+  /// Row-major without gaps (dimensions of size 1 may have any stride).
+  [[nodiscard]] bool contiguous() const {
+    std::uint64_t expected = 1;
+    for (std::size_t d = shape.size(); d-- > 0;) {
+      if (shape[d] != 1 && stride[d] != expected) return false;
+      expected *= shape[d];
+    }
+    return true;
+  }
   /// The values in row-major order, converted to T (float16 and bfloat16 widen exactly; integers convert).
   template <class T>
   [[nodiscard]] std::vector<T> values() const {
@@ -112,6 +121,12 @@ struct TorchTensor {
     std::vector<T> out(n);
     std::vector<std::size_t> index(rank, 0);
     const auto* base = reinterpret_cast<const unsigned char*>(storage.data());
+    if constexpr (std::endian::native == std::endian::little && std::is_same_v<T, float>) {
+      if (dtype == TorchDtype::float32 && contiguous()) {  // the usual case: the bytes as they are
+        if (n > 0) std::memcpy(out.data(), base + offset * 4, n * 4);
+        return out;
+      }
+    }
     for (std::size_t i = 0; i < n; ++i) {
       std::uint64_t at = offset;
       for (std::size_t d = 0; d < rank; ++d) at += index[d] * stride[d];
@@ -400,9 +415,13 @@ inline std::string serialize_torch_file(const std::vector<TorchTensorOut>& tenso
   zip.add("archive/data.pkl", w.finish());
   for (std::size_t i = 0; i < tensors.size(); ++i) {
     std::string bytes(tensors[i].values.size() * 4, '\0');
-    for (std::size_t k = 0; k < tensors[i].values.size(); ++k) {
-      const auto u = std::bit_cast<std::uint32_t>(tensors[i].values[k]);
-      for (int b = 0; b < 4; ++b) bytes[4 * k + b] = static_cast<char>((u >> (8 * b)) & 0xff);
+    if constexpr (std::endian::native == std::endian::little) {
+      if (!bytes.empty()) std::memcpy(bytes.data(), tensors[i].values.data(), bytes.size());
+    } else {
+      for (std::size_t k = 0; k < tensors[i].values.size(); ++k) {
+        const auto u = std::bit_cast<std::uint32_t>(tensors[i].values[k]);
+        for (int b = 0; b < 4; ++b) bytes[4 * k + b] = static_cast<char>((u >> (8 * b)) & 0xff);
+      }
     }
     zip.add("archive/data/" + std::to_string(i), bytes);
   }

@@ -26,6 +26,7 @@
 
 #include "freemo/core/error.hpp"
 #include "freemo/io/checkpoint.hpp"
+#include "freemo/io/npy.hpp"
 #include "freemo/io/torch_file.hpp"
 #include "freemo/model/presets.hpp"
 #include "freemo/model/trained.hpp"
@@ -198,9 +199,13 @@ bool each_preset(F&& f) {
   return f.template operator()<SmallFreeMo<float>>("small") || f.template operator()<PaperFreeMo<float>>("paper");
 }
 
+/// The extra tensor of an imported model that holds the official norm_stats array as read (float64).
+inline constexpr const char* official_norm_stats_name = "freemo.torch.norm_stats";
+
 template <class Net>
 void import_as(const io::TorchFile& file, const std::filesystem::path& ckpt, const std::filesystem::path& out,
-               const std::string& preset, const motion::NormStats<float>* stats, TorchImportReport& report) {
+               const std::string& preset, const motion::NormStats<float>* stats, const Tensor<double>* official_stats,
+               TorchImportReport& report) {
   auto model = std::make_unique<Parameters<Net>>();
   import_official(*model, file, ckpt.string());
   ModelCard<float> card;
@@ -222,10 +227,16 @@ void import_as(const io::TorchFile& file, const std::filesystem::path& ckpt, con
     throw format_error("norm_stats: " + std::to_string(card.stats.dims()) + " dimensions, the model's poses " +
                        std::to_string(Net::pose_dim));
   card.mean_pose = card.stats.mean;  // the official default initial pose is normalised 0
+  // The official array as it was (float64), so that export_torch gives it back exactly; generation uses card.stats.
+  std::vector<io::StoredTensor> extra;
+  if (official_stats)
+    extra.push_back(io::StoredTensor::from(official_norm_stats_name, io::TensorKind::extra,
+                                           Shape(official_stats->shape().begin(), official_stats->shape().end()),
+                                           std::span<const double>(official_stats->data(), official_stats->size())));
   card.metadata["freemo.imported_from"] = ckpt.filename().string() + " (PyTorch, " + file.format + " format)";
   if (file.epoch) card.metadata["freemo.torch.epoch"] = std::to_string(*file.epoch);
   if (file.global_steps) card.metadata["freemo.torch.global_steps"] = std::to_string(*file.global_steps);
-  save_trained(out, *model, card);
+  save_trained(out, *model, card, std::move(extra));
   report.preset = preset;
   report.tensors = file.state_dict.size();
   report.parameters = Net::parameter_count;
@@ -239,7 +250,11 @@ inline TorchImportReport import_torch(const std::filesystem::path& ckpt, const s
                                       const TorchImportOptions& options = {}) {
   const io::TorchFile file = io::read_torch_file(ckpt);
   std::optional<motion::NormStats<float>> stats;
-  if (!options.norm_stats.empty()) stats = motion::load_norm_stats_npy<float>(options.norm_stats);
+  std::optional<Tensor<double>> official_stats;
+  if (!options.norm_stats.empty()) {
+    official_stats = io::load_npy<double>(options.norm_stats);
+    stats = motion::norm_stats_from_official_array<float>(*official_stats, options.norm_stats.string());
+  }
   if (!options.preset.empty() && options.preset != "small" && options.preset != "paper")
     throw value_error("import-torch: unknown preset '" + options.preset + "' (choose small or paper)");
   TorchImportReport report;
@@ -252,7 +267,8 @@ inline TorchImportReport import_torch(const std::filesystem::path& ckpt, const s
   const bool done = official_detail::each_preset([&]<class Net>(const char* name) {
     if (!options.preset.empty() && options.preset != name) return false;
     try {
-      official_detail::import_as<Net>(file, ckpt, out, name, stats ? &*stats : nullptr, report);
+      official_detail::import_as<Net>(file, ckpt, out, name, stats ? &*stats : nullptr,
+                                      official_stats ? &*official_stats : nullptr, report);
       return true;
     } catch (const format_error& e) {
       if (std::string(e.what()).find("does not fit") == std::string::npos) throw;
@@ -301,7 +317,24 @@ inline TorchExportReport export_torch(const std::filesystem::path& model, const 
   if (!done)
     throw format_error(model.string() + ": a model of type '" + ckpt.model_type +
                        "', not one of the paper model's presets (small, paper), so it has no official counterpart");
-  if (!options.norm_stats.empty()) motion::save_norm_stats_npy(options.norm_stats, card.stats);
+  if (!options.norm_stats.empty()) {
+    // The official array an import kept, when it still describes the model's statistics; else the statistics.
+    const io::StoredTensor* kept = ckpt.find(official_detail::official_norm_stats_name);
+    bool same = false;
+    Tensor<double> array;
+    if (kept && kept->scalar == io::ScalarType::float64) {
+      array = Tensor<double>::from_shape(kept->shape);
+      kept->copy_to(std::span<double>(array.data(), array.size()));
+      const auto back = motion::norm_stats_from_official_array<float>(array, model.string());
+      same = back.dims() == card.stats.dims();
+      for (std::size_t i = 0; same && i < back.dims(); ++i)
+        same = back.mean(i) == card.stats.mean(i) && back.stddev(i) == card.stats.stddev(i);
+    }
+    if (same)
+      io::save_npy(options.norm_stats, array);
+    else
+      motion::save_norm_stats_npy(options.norm_stats, card.stats);
+  }
   return report;
 }
 
