@@ -82,18 +82,20 @@ inline const std::vector<std::pair<std::string, std::string>>& official_names() 
   return names;
 }
 
-/// Copies the state dict of `file` into `model` through `names` (official, kit). Throws format_error listing every
-/// missing, unexpected and mis-shaped tensor when the file does not fit Net, and leaves `model` unchanged then.
+namespace official_detail {
+
+/// The checkpoint of `model` with the tensors of `file` in place of its own, and every misfit found on the way
+/// (`check_only`: the misfits alone, no values converted).
 template <class Net>
-void import_official(Parameters<Net>& model, const io::TorchFile& file, std::string_view source,
-                     const std::vector<std::pair<std::string, std::string>>& names = official_names()) {
+io::Checkpoint fill_from(const Parameters<Net>& model, const io::TorchFile& file,
+                         const std::vector<std::pair<std::string, std::string>>& names,
+                         std::vector<std::string>& problems, bool check_only = false) {
   using T = typename Net::scalar_type;
   io::Checkpoint ckpt = io::make_checkpoint(model);
   std::map<std::string, io::StoredTensor*> by_kit;
   for (auto& t : ckpt.tensors) by_kit.emplace(t.name, &t);
   std::map<std::string, const io::TorchTensor*> unused;
   for (const auto& [name, t] : file.state_dict) unused.emplace(name, &t);
-  std::vector<std::string> problems;
   const std::string type = Parameters<Net>::type_name();
   for (const auto& [official, kit] : names) {
     const auto k = by_kit.find(kit);
@@ -121,6 +123,7 @@ void import_official(Parameters<Net>& model, const io::TorchFile& file, std::str
       problems.push_back("'" + official + "' holds " + io::torch_dtype_name(src.dtype) + " values");
       continue;
     }
+    if (check_only || !problems.empty()) continue;  // a misfit already: only look for more
     const std::vector<T> v = src.values<T>();
     dst = io::StoredTensor::from(dst.name, dst.kind, dst.shape, std::span<const T>(v));
   }
@@ -128,11 +131,27 @@ void import_official(Parameters<Net>& model, const io::TorchFile& file, std::str
     problems.push_back("the model's '" + kit + "' " + shape_string(t->shape) + " has no official name");
   for (const auto& [official, t] : unused)
     problems.push_back("unexpected '" + official + "' " + shape_string(t->shape));
-  if (!problems.empty()) {
-    std::string msg = std::string(source) + " does not fit " + type + ": ";
-    for (std::size_t i = 0; i < problems.size(); ++i) msg += (i ? "; " : "") + problems[i];
-    throw format_error(msg);
-  }
+  return ckpt;
+}
+
+inline std::string join(const std::vector<std::string>& items) {
+  std::string out;
+  for (std::size_t i = 0; i < items.size(); ++i) out += (i ? "; " : "") + items[i];
+  return out;
+}
+
+}  // namespace official_detail
+
+/// Copies the state dict of `file` into `model` through `names` (official, kit). Throws format_error listing every
+/// missing, unexpected and mis-shaped tensor when the file does not fit Net, and leaves `model` unchanged then.
+template <class Net>
+void import_official(Parameters<Net>& model, const io::TorchFile& file, std::string_view source,
+                     const std::vector<std::pair<std::string, std::string>>& names = official_names()) {
+  std::vector<std::string> problems;
+  const io::Checkpoint ckpt = official_detail::fill_from(model, file, names, problems);
+  if (!problems.empty())
+    throw format_error(std::string(source) + " does not fit " + Parameters<Net>::type_name() + ": " +
+                       official_detail::join(problems));
   io::load_into(model, ckpt, source);  // checks every value is finite before anything is copied
 }
 
@@ -263,24 +282,39 @@ inline TorchImportReport import_torch(const std::filesystem::path& ckpt, const s
   report.epoch = file.epoch;
   report.global_steps = file.global_steps;
   report.norm_stats = stats.has_value();
-  std::vector<std::string> misfits;
+  // Each preset's misfits; the one with the fewest is listed in full, the others by their count and first one.
+  std::vector<std::pair<std::string, std::vector<std::string>>> misfits;
   const bool done = official_detail::each_preset([&]<class Net>(const char* name) {
     if (!options.preset.empty() && options.preset != name) return false;
-    try {
-      official_detail::import_as<Net>(file, ckpt, out, name, stats ? &*stats : nullptr,
-                                      official_stats ? &*official_stats : nullptr, report);
-      return true;
-    } catch (const format_error& e) {
-      if (std::string(e.what()).find("does not fit") == std::string::npos) throw;
-      misfits.push_back(std::string("preset ") + name + ": " + e.what());
+    std::vector<std::string> problems;
+    {
+      const auto probe = std::make_unique<Parameters<Net>>();
+      (void)official_detail::fill_from(*probe, file, official_names(), problems, true);
+    }
+    if (!problems.empty()) {
+      misfits.emplace_back(name, std::move(problems));
       return false;
     }
+    official_detail::import_as<Net>(file, ckpt, out, name, stats ? &*stats : nullptr,
+                                    official_stats ? &*official_stats : nullptr, report);
+    return true;
   });
   if (!done) {
     std::string msg = ckpt.string() + ": the state dict" +
                       (file.state_dict_key.empty() ? "" : " under '" + file.state_dict_key + "'") + " (" +
                       std::to_string(file.state_dict.size()) + " tensors) fits no preset of the paper model";
-    for (const auto& m : misfits) msg += "; " + m;
+    std::size_t best = 0;
+    for (std::size_t i = 1; i < misfits.size(); ++i)
+      if (misfits[i].second.size() < misfits[best].second.size()) best = i;
+    for (std::size_t i = 0; i < misfits.size(); ++i) {
+      const auto& [name, problems] = misfits[i];
+      msg += "; preset " + name + ": ";
+      if (i == best)
+        msg += std::to_string(problems.size()) + (problems.size() == 1 ? " misfit: " : " misfits: ") +
+               official_detail::join(problems);
+      else
+        msg += std::to_string(problems.size()) + " misfits (the first: " + problems.front() + ")";
+    }
     throw format_error(msg);
   }
   return report;
