@@ -14,6 +14,7 @@
 #include <string>
 #include <string_view>
 #include <unordered_map>
+#include <unordered_set>
 #include <vector>
 
 #include "freemo/core/error.hpp"
@@ -91,6 +92,7 @@ class Unpickler {
     stack_.clear();
     marks_.clear();
     memo_.clear();
+    dict_keys_.clear();
     for (;;) {
       const std::size_t at = pos_;
       const auto op = static_cast<unsigned char>(byte());
@@ -300,13 +302,10 @@ class Unpickler {
   void set_item(std::size_t at, PickleValue* d, const PickleValue* key, const PickleValue* value) {
     if (key->kind != PickleValue::Kind::string && key->kind != PickleValue::Kind::integer)
       fail(at, std::string("a dict key that is ") + pickle_kind_name(key->kind));
-    for (std::size_t i = 0; i + 1 < d->items.size(); i += 2) {
-      const PickleValue* k = d->items[i];
-      if (k->kind == key->kind && k->text == key->text && k->integer == key->integer) {
-        d->items[i + 1] = value;  // as Python: a repeated key keeps its place and takes the new value
-        return;
-      }
-    }
+    // A key twice (which a pickled dict never holds) is refused; the index keeps this linear in the dict's size.
+    auto& keys = dict_keys_[d];
+    const std::string id = key->kind == PickleValue::Kind::string ? "s" + key->text : "i" + std::to_string(key->integer);
+    if (!keys.insert(id).second) fail(at, "a dict with the key '" + id.substr(1) + "' twice");
     d->items.push_back(key);
     d->items.push_back(value);
   }
@@ -426,6 +425,7 @@ class Unpickler {
   std::vector<std::size_t> marks_;
   std::unordered_map<std::uint64_t, const PickleValue*> memo_;
   std::vector<PickledStorage> storages_;
+  std::unordered_map<const PickleValue*, std::unordered_set<std::string>> dict_keys_;
 };
 
 /// Emits pickle opcodes at protocol 2 (the caller composes them; see torch_file.hpp's writer).
