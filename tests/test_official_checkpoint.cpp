@@ -209,6 +209,20 @@ TEST_CASE("truncated, corrupt and hostile torch files are clear errors, never a 
                        doctest::Contains("refers to the Python object 'os.system'"), format_error);
   CHECK_FALSE(std::filesystem::exists("/tmp/freemo-pwned"));
 
+  // a dict with a key twice (never pickled by Python): refused rather than guessed
+  io::PickleWriter twice;
+  twice.empty_dict();
+  twice.mark();
+  for (int v : {1, 2}) {
+    twice.string("w");
+    twice.integer(v);
+  }
+  twice.setitems();
+  io::ZipWriter z2;
+  z2.add("archive/data.pkl", twice.finish());
+  CHECK_THROWS_WITH_AS(io::parse_torch_file(z2.finish(), "twice"), doctest::Contains("with the key 'w' twice"),
+                       format_error);
+
   // a compressed entry (what zipfile.ZIP_DEFLATED would write): named, not misread
   std::string deflated = io::read_file(golden_path("state_dict.pt"));
   const std::size_t cd = deflated.rfind(std::string("PK\x01\x02", 4));
