@@ -81,3 +81,6 @@ endif()
 
 # Extensions written only in user code, each the CTest test extend.<name> (docs/extending.md).
 add_subdirectory(extend)
+
+# The Python module `freemo` in <build>/python, and its tests (docs/python.md).
+add_subdirectory(python)
