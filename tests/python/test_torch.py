@@ -90,3 +90,28 @@ def test_errors(exported, out_dir):
     with pytest.raises(freemo.FormatError, match="not a freemo checkpoint"):
         freemo.export_torch(SOURCE / "LICENSE", out_dir / "never.pt")
     assert not (out_dir / "never.freemo").exists() and not (out_dir / "never.pt").exists()
+
+
+def test_an_official_checkpoint_at_the_papers_widths_forwards_as_the_official_module(out_dir):
+    torch.manual_seed(11)
+    torch.set_num_threads(1)
+    net = official.Generator(official.PAPER).eval()
+    ckpt = out_dir / "paper_official.pt"
+    torch.save(official.official_checkpoint(net), ckpt)  # as the official trainer saves it
+    target = out_dir / "paper_official.freemo"
+    info = freemo.import_torch(ckpt, target)
+    assert info["preset"] == "paper" and info["parameters"] == 21790424 and info["tensors"] == 76
+    assert info["epoch"] == 48 and info["global_steps"] == 50000 and info["format"] == "zip"
+    paper = freemo.load_model(target)
+    rng = np.random.default_rng(12)
+    history = rng.normal(size=(25, 3, 108)).astype(np.float32)
+    mfcc = (10 * rng.normal(size=(3, 13, 100))).astype(np.float32)
+    z = rng.normal(size=(3, 512)).astype(np.float32)
+    with torch.no_grad():
+        args = [torch.from_numpy(a) for a in (history, mfcc, z)]
+        want = {"trans": net(*args, "trans").numpy(), "zero": net(*args, "zero").numpy()}
+    got = {"trans": paper.forward_chunk(history, mfcc, z, mode="trans"), "zero": paper.forward_chunk(history, mfcc,
+                                                                                                      mode="zero")}
+    for mode in ("trans", "zero"):  # within 1e-4 of the largest output
+        err, scale = np.abs(got[mode] - want[mode]).max(), np.abs(want[mode]).max()
+        assert scale > 0.1 and err <= 1e-4 * scale, (mode, err, scale)
