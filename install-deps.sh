@@ -16,7 +16,7 @@ packages=(
   python3 python3-numpy python3-torch python3-torchaudio  # benchmark peers, golden regeneration
   libopenblas0-pthread                           # the BLAS PyTorch's peers run on (Debian's libblas.so.3 then)
   libopenmpi-dev openmpi-bin                     # data-parallel training on MPI (mpirun ... freemo train)
-  pybind11-dev python3-pytest                    # the Python module `freemo` (build/python) and its tests
+  pybind11-dev python3-dev python3-pytest        # the Python module `freemo` (build/python) and its tests
   espeak-ng sox pocketsphinx-testdata            # license-clean speech fixtures and their checks
   libcairo2-dev ffmpeg chromium                  # freemo render: drawing, video encoding, checking the web page
 )

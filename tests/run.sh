@@ -24,7 +24,8 @@ run_suite() {
 
 # FREEMO_MPI=ON: MPI must be found, so the data-parallel training and its tests (cli.mpi.*) cannot be left out; the
 # sanitizer pass configures without MPI, so the kit is also built and tested as a user without MPI has it.
-run_suite build -DCMAKE_BUILD_TYPE=Release -DFREEMO_MPI=ON
+# FREEMO_PYTHON=ON likewise: the Python module and its tests (python.bindings) cannot be left out.
+run_suite build -DCMAKE_BUILD_TYPE=Release -DFREEMO_MPI=ON -DFREEMO_PYTHON=ON
 ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
   run_suite build-sanitize -DCMAKE_BUILD_TYPE=Release -DFREEMO_SANITIZE=ON -DFREEMO_MPI=OFF \
   -DFREEMO_BUILD_BENCHMARKS=OFF -DFREEMO_BUILD_EXAMPLES=OFF
