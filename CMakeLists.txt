@@ -40,14 +40,17 @@ endif()
 
 # ---- the kit: INTERFACE targets a consumer picks ----------------------------------------------
 # Each target is a set of headers and the libraries they need; it builds on the targets before it and covers their
-# headers too. freemo::freemo is everything but Cairo's part of the renderer and the MPI reducer; freemo::render (only
-# where Cairo is found) adds the one, freemo::mpi (only with FREEMO_MPI) the other.
+# headers too. freemo::freemo is everything but Cairo's part of the renderer, the MPI reducer and the benchmarks;
+# freemo::render (only where Cairo is found) adds the first, freemo::mpi (only with FREEMO_MPI) the second,
+# freemo::bench (only where Google Benchmark is found) the third.
 # Headers by target (paths under include/freemo/; a file named in full wins over its folder):
 #   freemo::nn      core/ nn/ optim/ io/ text/ model/ freemo.hpp nn.hpp optim.hpp version.hpp
 #   freemo::audio   audio/ model/switch.hpp model/switch_prosody.hpp model/switch_spec.hpp
 #   freemo::motion  motion/ eval/ render/ model/generate.hpp model/train.hpp model/trained.hpp
+#                   model/official_checkpoint.hpp
 #   freemo::render  render/cairo_frame.hpp render/video.hpp
 #   freemo::mpi     distributed/
+#   freemo::bench   bench/
 # freemo::nn        Eigen, xtensor, Threads: layers, models, optimisers, checkpoints, .npy, TextGrids and the model
 #                   policies (the paper model, its objective, switch codes from labels or keywords).
 # freemo::audio     + FFTW, libsndfile, libsoxr: audio files, MFCC, onsets, prosody, the switch detectors on audio.
@@ -55,6 +58,8 @@ endif()
 #                   training and generation, and the renderer's scenes, panels, web page and ffmpeg process.
 # freemo::render    + Cairo (defines FREEMO_RENDER_WITH_CAIRO): video and GIF frames.
 # freemo::mpi       freemo::nn + MPI (only with FREEMO_MPI): the trainer's gradient reducer on MPI ranks.
+# freemo::bench     freemo::motion + Google Benchmark (only where it is found): micro-benchmarks of composed models
+#                   and the CMake function freemo_add_generator_benchmark (cmake/freemoBench.cmake).
 # The same table is in cmake/freemoConfig.cmake.in; tests/consumer/check_target_headers.py (test
 # package.component_headers) checks both against the include graph and these targets' libraries.
 add_library(freemo_nn INTERFACE)
@@ -106,6 +111,19 @@ if(FREEMO_MPI)
   list(APPEND _freemo_export_sets freemoMpiTargets)
 endif()
 set(FREEMO_WITH_MPI ${FREEMO_MPI})
+find_package(benchmark QUIET)  # optional: only freemo/bench/ needs it
+if(benchmark_FOUND)
+  add_library(freemo_bench INTERFACE)
+  add_library(freemo::bench ALIAS freemo_bench)
+  set_target_properties(freemo_bench PROPERTIES EXPORT_NAME bench)
+  target_link_libraries(freemo_bench INTERFACE freemo_motion benchmark::benchmark)
+  install(TARGETS freemo_bench EXPORT freemoBenchTargets)
+  list(APPEND _freemo_export_sets freemoBenchTargets)
+  include(cmake/freemoBench.cmake)  # freemo_add_generator_benchmark, in the kit's tree as in the package
+  set(FREEMO_WITH_BENCH TRUE)
+else()
+  set(FREEMO_WITH_BENCH FALSE)
+endif()
 install(DIRECTORY include/freemo DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 set(FREEMO_CMAKE_DIR ${CMAKE_INSTALL_DATADIR}/cmake/freemo)
 foreach(_set IN LISTS _freemo_export_sets)
@@ -121,7 +139,8 @@ write_basic_package_version_file("${PROJECT_BINARY_DIR}/freemoConfigVersion.cmak
   VERSION ${PROJECT_VERSION} COMPATIBILITY SameMinorVersion)
 set(CMAKE_SIZEOF_VOID_P ${FREEMO_SIZEOF_VOID_P})
 install(FILES "${PROJECT_BINARY_DIR}/freemoConfig.cmake" "${PROJECT_BINARY_DIR}/freemoConfigVersion.cmake"
-              cmake/FindFFTW3.cmake cmake/FindSndFile.cmake cmake/FindSoxr.cmake cmake/FindCairo.cmake DESTINATION ${FREEMO_CMAKE_DIR})
+              cmake/FindFFTW3.cmake cmake/FindSndFile.cmake cmake/FindSoxr.cmake cmake/FindCairo.cmake
+              cmake/freemoBench.cmake DESTINATION ${FREEMO_CMAKE_DIR})
 
 # ---- the project's own programs ---------------------------------------------------------------
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY "${PROJECT_BINARY_DIR}/bin")

@@ -29,7 +29,7 @@ option(FREEMO_TEST_GROUPS "Compile the grouped test files of tests/CMakeLists.tx
 set(FREEMO_TEST_GROUP_NAMES recurrent model parity layers motion audio)
 set(FREEMO_TEST_GROUP_recurrent test_lstm test_gru test_parity_recurrent test_packed_gemm test_bf16)
 set(FREEMO_TEST_GROUP_model test_model_gradients test_model_parity test_model_parity_full test_model_checkpoint
-                            test_missing_points test_policy_composition test_bf16_model)
+                            test_missing_points test_policy_composition test_bf16_model test_bench_flops)
 set(FREEMO_TEST_GROUP_parity test_parity_optim test_parity_conv test_parity_norm test_parity_dense test_parity_loss)
 set(FREEMO_TEST_GROUP_layers test_conv test_norm test_dropout test_loss test_composition test_user_layer test_optim
                              test_threads test_checkpoint test_attention)
@@ -158,6 +158,15 @@ if(NOT FREEMO_SANITIZE)
            COMMAND ${CMAKE_COMMAND} -DBUILD_DIR=${CMAKE_BINARY_DIR} -DSOURCE_DIR=${CMAKE_CURRENT_SOURCE_DIR}/consumer
                    -DWORK_DIR=${CMAKE_BINARY_DIR}/consumer-test -DKIT_SOURCE_DIR=${PROJECT_SOURCE_DIR}
                    -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/install_and_build.cmake)
+  # Where the kit has freemo::bench (Google Benchmark found): a tiny generator benchmark built out of tree with
+  # freemo_add_generator_benchmark against a fresh install, and run.
+  if(TARGET freemo_bench)
+    add_test(NAME package.generator_benchmark
+             COMMAND ${CMAKE_COMMAND} -DBUILD_DIR=${CMAKE_BINARY_DIR}
+                     -DSOURCE_DIR=${CMAKE_CURRENT_SOURCE_DIR}/consumer/bench
+                     -DWORK_DIR=${CMAKE_BINARY_DIR}/consumer-bench-test
+                     -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/generator_benchmark.cmake)
+  endif()
 endif()
 
 # The headers of each target (the table in CMakeLists.txt) reach, through their includes, only headers of that target
@@ -165,7 +174,7 @@ endif()
 find_package(Python3 3.8 COMPONENTS Interpreter)
 if(Python3_Interpreter_FOUND)
   set(_freemo_target_args "")
-  foreach(_t nn audio motion freemo render mpi)
+  foreach(_t nn audio motion freemo render mpi bench)
     set(_tgt freemo_${_t})
     if(_t STREQUAL "freemo")
       set(_tgt freemo)

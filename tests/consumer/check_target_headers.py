@@ -3,13 +3,13 @@
 
 Usage: check_target_headers.py KIT_SOURCE_DIR --target NAME=LINKS [--target NAME=LINKS ...]
 
-Each --target gives one of the kit's INTERFACE targets (nn, audio, motion, freemo, render, mpi) and what it links, as
-`|`-separated entries of its INTERFACE_LINK_LIBRARIES (the test package.component_headers passes them from the
-configured targets). The headers of each target are read from the table "Headers by target" in CMakeLists.txt, which
+Each --target gives one of the kit's INTERFACE targets (nn, audio, motion, freemo, render, mpi, bench) and what it
+links, as `|`-separated entries of its INTERFACE_LINK_LIBRARIES (the test package.component_headers passes them from
+the configured targets). The headers of each target are read from the table "Headers by target" in CMakeLists.txt, which
 must equal the one in cmake/freemoConfig.cmake.in. Then, for every header under include/freemo/, everything it
 includes, all the way down, must belong to its own target or to one the target builds on, and every library header
 it reaches (<fftw3.h>, <nlohmann/json.hpp>, ...) must come from a library that one of those targets links.
-freemo::freemo must cover every header but those of freemo::render and freemo::mpi.
+freemo::freemo must cover every header but those of freemo::render, freemo::mpi and freemo::bench.
 """
 
 import argparse
@@ -30,6 +30,7 @@ LIBRARY_HEADERS = {
     "Cairo::cairo": ["cairo.h", "cairo/"],
     "Threads::Threads": ["pthread.h"],
     "MPI::MPI_CXX": ["mpi.h"],
+    "benchmark::benchmark": ["benchmark/"],
 }
 SYSTEM_HEADERS = {
     "assert.h", "dirent.h", "dlfcn.h", "errno.h", "fcntl.h", "limits.h", "math.h", "poll.h", "sched.h",
@@ -137,7 +138,7 @@ def main():
         if target == "freemo":
             errors.append("freemo::freemo has no headers of its own in the table (it covers the targets below it)")
         elif target not in direct_kit:
-            if target not in ("render", "mpi"):  # only where Cairo, MPI are found
+            if target not in ("render", "mpi", "bench"):  # only where Cairo, MPI, Google Benchmark are found
                 errors.append(f"the table names freemo::{target}, which is not a target")
         for e in entries:
             if not any(h == e or (e.endswith("/") and h.startswith(e)) for h in headers):
@@ -177,7 +178,7 @@ def main():
 
     # Every header of a target, and all it includes down to the first include that leaves the target: such an
     # include (the header that makes it, what it includes) is reported once per target, with the headers that reach it.
-    order = [t for t in ("nn", "audio", "motion", "render", "mpi") if t in direct_kit]
+    order = [t for t in ("nn", "audio", "motion", "render", "mpi", "bench") if t in direct_kit]
     for t in order:
         bad = {}  # (includer, kind, name) -> headers of t that reach it
         for h in members.get(t, []):
@@ -211,9 +212,9 @@ def main():
                     stack.append(name)
         least[h] = next((c for c in order if all(allowed(c, k, n) for k, n in reached)), None)
 
-    # freemo::freemo covers everything but freemo::render's and freemo::mpi's own headers.
+    # freemo::freemo covers everything but freemo::render's, freemo::mpi's and freemo::bench's own headers.
     for t, hs in members.items():
-        if t not in ("render", "mpi") and t in direct_kit and t not in closure["freemo"]:
+        if t not in ("render", "mpi", "bench") and t in direct_kit and t not in closure["freemo"]:
             errors.append(f"freemo::freemo does not build on freemo::{t} ({len(hs)} headers)")
 
     for t in order + [t for t in members if t not in order]:

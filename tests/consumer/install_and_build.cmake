@@ -80,17 +80,22 @@ run("${program}")
 
 # 3. The extension examples, as a project of their own against the installed package.
 if(DEFINED KIT_SOURCE_DIR AND EXISTS "${KIT_SOURCE_DIR}/examples/extend/CMakeLists.txt")
-  run("${CMAKE_COMMAND}" -S "${KIT_SOURCE_DIR}/examples/extend" -B "${WORK_DIR}/build-extend"
-      -DCMAKE_BUILD_TYPE=Release "-DCMAKE_PREFIX_PATH=${prefix}" "-Dfreemo_DIR=${package_dir}"
-      "-DCMAKE_CXX_FLAGS=${flags}" "-DCMAKE_CXX_FLAGS_RELEASE=-O1 -DNDEBUG"
-      "-DFREEMO_EXTEND_ONLY=gru_encoder;mixture_prior")  # two of them, at -O1: the in-tree build
-                                                                              # builds and runs them all; this proves
-                                                                              # they build against the package
+  # The list of programs goes through an initial-cache file: on a command line run() would split it at its ';'.
+  file(WRITE "${WORK_DIR}/extend-only.cmake"
+       "set(FREEMO_EXTEND_ONLY \"gru_encoder;mixture_prior\" CACHE STRING \"\")\n")
+  run("${CMAKE_COMMAND}" -C "${WORK_DIR}/extend-only.cmake" -S "${KIT_SOURCE_DIR}/examples/extend"
+      -B "${WORK_DIR}/build-extend" -DCMAKE_BUILD_TYPE=Release "-DCMAKE_PREFIX_PATH=${prefix}"
+      "-Dfreemo_DIR=${package_dir}" "-DCMAKE_CXX_FLAGS=${flags}"
+      "-DCMAKE_CXX_FLAGS_RELEASE=-O1 -DNDEBUG")  # two of them, at -O1: the in-tree build builds and runs them all;
+                                                # this proves they build against the package
   run("${CMAKE_COMMAND}" --build "${WORK_DIR}/build-extend" --parallel 2)
   get_filename_component(cmake_bin "${CMAKE_COMMAND}" DIRECTORY)
   find_program(CTEST ctest HINTS "${cmake_bin}" NO_DEFAULT_PATH)
   find_program(CTEST ctest)
   run("${CTEST}" --test-dir "${WORK_DIR}/build-extend" --output-on-failure)
+  if(NOT run_output MATCHES "tests passed, 0 tests failed out of 2")
+    message(FATAL_ERROR "the extension project did not run the tests of both programs")
+  endif()
 else()
   message("no examples/extend/CMakeLists.txt in the kit's source tree: nothing more to build")
 endif()

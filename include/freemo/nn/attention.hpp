@@ -18,9 +18,11 @@
 
 #include <cmath>
 #include <cstddef>
+#include <cstdint>
 #include <string>
 
 #include "freemo/nn/dropout.hpp"
+#include "freemo/nn/flops.hpp"
 #include "freemo/nn/init.hpp"
 #include "freemo/nn/layer.hpp"
 #include "freemo/nn/linear.hpp"
@@ -90,6 +92,7 @@ struct MultiheadAttention {
     const std::size_t L = x.shape()[0], B = x.shape()[1];
     ws.length = L;
     ws.batch = B;
+    count_flops(4 * static_cast<std::uint64_t>(B) * L * L * E);  // scores and weighted values (flops.hpp)
     InProj{}.forward(ctx, w, x, ws.qkv, ws.proj);
     as_matrix(ws.qkv).leftCols(static_cast<Eigen::Index>(E)) /= std::sqrt(T(head_dim));  // torch scales q first
     const auto q = [&](std::size_t b, std::size_t h) { return block(ws.qkv, 3 * E, L, B, b, h * head_dim); };

@@ -8,9 +8,11 @@
 #pragma once
 
 #include <cstddef>
+#include <cstdint>
 #include <string>
 #include <vector>
 
+#include "freemo/nn/flops.hpp"
 #include "freemo/nn/init.hpp"
 #include "freemo/nn/layer.hpp"
 #include "freemo/nn/pad.hpp"
@@ -69,6 +71,7 @@ struct Conv1d {
   void forward(const Context&, Weights<T> w, const Tensor<T>& x, Tensor<T>& y, workspace_type& ws) const {
     check_input(x);
     const std::size_t B = x.shape()[0], L = x.shape()[2], Lo = output_length(L), N = B * Lo;
+    count_flops(2 * static_cast<std::uint64_t>(N) * Out * In * K);  // flops.hpp
     ws.cols.resize(In * K * N);
     ws.batch = B;
     ws.length = L;

@@ -15,8 +15,10 @@
 
 #include <array>
 #include <cstddef>
+#include <cstdint>
 #include <string>
 
+#include "freemo/nn/flops.hpp"
 #include "freemo/nn/recurrent.hpp"
 
 namespace freemo::nn {
@@ -44,6 +46,10 @@ struct GRU {
   };
 
   static std::string type_name() { return "GRU<" + std::to_string(In) + "," + std::to_string(H) + ">"; }
+  /// Nominal forward FLOPs of `steps` steps of `batch` sequences (flops.hpp): 2 T B 3H (In + H).
+  static constexpr std::uint64_t flops(std::size_t steps, std::size_t batch) {
+    return 2 * static_cast<std::uint64_t>(steps) * batch * 3 * H * (In + H);
+  }
 
   void describe(ParameterTable& table, const Scope& scope) const { core::describe(table, scope); }
   void initialize(T* params, T*, Rng& rng) const { core::initialize(params, rng); }
@@ -60,6 +66,7 @@ struct GRU {
     static const std::string who = type_name();
     const auto [steps, batch] = core::check_input(who, x);
     if (initial) core::check_state(who, "initial h", initial->h, batch);
+    count_flops(flops(steps, batch));
     const auto B = static_cast<Eigen::Index>(batch);
     const auto nH = static_cast<Eigen::Index>(H);
     const T* p = w.params;

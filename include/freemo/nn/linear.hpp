@@ -2,8 +2,10 @@
 #pragma once
 
 #include <cstddef>
+#include <cstdint>
 #include <string>
 
+#include "freemo/nn/flops.hpp"
 #include "freemo/nn/init.hpp"
 #include "freemo/nn/layer.hpp"
 #include "freemo/nn/products.hpp"
@@ -43,6 +45,7 @@ struct Linear {
     auto X = as_matrix(x);
     auto Y = as_matrix(y);
     const auto W = matrix_at(w.params + weight_offset, Out, In);
+    count_flops(2 * static_cast<std::uint64_t>(X.rows()) * In * Out);  // flops.hpp
     detail::product<detail::Op::none, detail::Op::transpose>(Y, X, W, false, detail::WeightOperand::b);
     if constexpr (Bias) Y.rowwise() += vector_at(w.params + bias_offset, Out).transpose();
   }

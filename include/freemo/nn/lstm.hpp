@@ -15,8 +15,10 @@
 
 #include <array>
 #include <cstddef>
+#include <cstdint>
 #include <string>
 
+#include "freemo/nn/flops.hpp"
 #include "freemo/nn/recurrent.hpp"
 
 namespace freemo::nn {
@@ -44,6 +46,10 @@ struct LSTM {
   };
 
   static std::string type_name() { return "LSTM<" + std::to_string(In) + "," + std::to_string(H) + ">"; }
+  /// Nominal forward FLOPs of `steps` steps of `batch` sequences (flops.hpp): 2 T B 4H (In + H).
+  static constexpr std::uint64_t flops(std::size_t steps, std::size_t batch) {
+    return 2 * static_cast<std::uint64_t>(steps) * batch * 4 * H * (In + H);
+  }
 
   void describe(ParameterTable& table, const Scope& scope) const { core::describe(table, scope); }
   void initialize(T* params, T*, Rng& rng) const { core::initialize(params, rng); }
@@ -60,6 +66,7 @@ struct LSTM {
     static const std::string who = type_name();
     const auto [steps, batch] = core::check_input(who, x);
     prepare(who, steps, batch, initial, y, ws);
+    count_flops(flops(steps, batch));
     core::input_projection(w.params, x, ws.gates, 4 * H);  // all four hidden biases are plain sums: fold them all
     run_steps(w.params, steps, batch, y, final_state, ws);
   }
@@ -74,6 +81,7 @@ struct LSTM {
     if (x.dimension() != 2 || x.shape()[1] != In) require_shape(who, "repeated input", x, {0, In});
     const std::size_t batch = x.shape()[0];
     prepare(who, steps, batch, initial, y, ws);
+    count_flops(flops(steps, batch));  // as forward() on the repeated input (flops.hpp)
     if (steps > 0) {
       auto A = as_matrix(ws.gates);
       const auto rows = static_cast<Eigen::Index>(batch);
