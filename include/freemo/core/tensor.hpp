@@ -9,6 +9,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <algorithm>
 #include <cstddef>
 #include <initializer_list>
 #include <span>
@@ -70,22 +71,51 @@ inline std::size_t element_count(const Shape& shape) {
   return n;
 }
 
+namespace tensor_detail {
+template <class T, class Dims>
+bool has_dims(const Tensor<T>& t, const Dims& dims) {
+  return t.dimension() == dims.size() && std::equal(dims.begin(), dims.end(), t.shape().begin());
+}
+}  // namespace tensor_detail
+
 /// Gives `t` the shape `shape`, reallocating only when the element count changes (workspaces reuse their memory).
 template <class T>
 void ensure_shape(Tensor<T>& t, const Shape& shape) {
-  if (t.dimension() == shape.size() && std::equal(shape.begin(), shape.end(), t.shape().begin())) return;
+  if (tensor_detail::has_dims(t, shape)) return;
   t.resize(shape);
+}
+/// The same for a braced list, `ensure_shape(t, {B, P, T})`: nothing is allocated when `t` already has the shape
+/// (the workspaces of a steady state).
+template <class T>
+void ensure_shape(Tensor<T>& t, std::initializer_list<std::size_t> shape) {
+  if (tensor_detail::has_dims(t, shape)) return;
+  t.resize(Shape(shape));
 }
 
 /// Same shape as `like`.
 template <class T>
 void ensure_shape_like(Tensor<T>& t, const Tensor<T>& like) {
-  ensure_shape(t, shape_of(like));
+  if (tensor_detail::has_dims(t, like.shape())) return;
+  t.resize(like.shape());
 }
 
-/// Throws `shape_error` naming `who` and both shapes unless `t` has exactly `expected` (0 in `expected` = any size).
+/// The shape of `like` with its last dimension `last` (a layer's output from its input), allocating nothing when `t`
+/// has it already.
 template <class T>
-void require_shape(std::string_view who, std::string_view what, const Tensor<T>& t, const Shape& expected) {
+void ensure_shape_like_with_last(Tensor<T>& t, const Tensor<T>& like, std::size_t last) {
+  const std::size_t rank = like.dimension();
+  bool same = rank > 0 && t.dimension() == rank && t.shape()[rank - 1] == last;
+  for (std::size_t i = 0; same && i + 1 < rank; ++i) same = t.shape()[i] == like.shape()[i];
+  if (same) return;
+  Shape s(like.shape().begin(), like.shape().end());
+  if (!s.empty()) s.back() = last;
+  t.resize(s);
+}
+
+namespace tensor_detail {
+template <class T>
+void require_dims(std::string_view who, std::string_view what, const Tensor<T>& t,
+                  std::span<const std::size_t> expected) {
   bool ok = t.dimension() == expected.size();
   for (std::size_t i = 0; ok && i < expected.size(); ++i) ok = expected[i] == 0 || expected[i] == t.shape()[i];
   if (!ok) {
@@ -99,6 +129,19 @@ void require_shape(std::string_view who, std::string_view what, const Tensor<T>&
     throw shape_error(std::string(who) + ": " + std::string(what) + " has shape " + shape_string(t.shape()) +
                       ", expected " + e);
   }
+}
+}  // namespace tensor_detail
+
+/// Throws `shape_error` naming `who` and both shapes unless `t` has exactly `expected` (0 in `expected` = any size).
+template <class T>
+void require_shape(std::string_view who, std::string_view what, const Tensor<T>& t, const Shape& expected) {
+  tensor_detail::require_dims(who, what, t, std::span<const std::size_t>(expected.data(), expected.size()));
+}
+/// The same for a braced list, `require_shape(who, "x", x, {0, P, 1})`, which allocates nothing when it passes.
+template <class T>
+void require_shape(std::string_view who, std::string_view what, const Tensor<T>& t,
+                   std::initializer_list<std::size_t> expected) {
+  tensor_detail::require_dims(who, what, t, std::span<const std::size_t>(expected.begin(), expected.size()));
 }
 
 /// Throws `shape_error` unless `t` has rank >= 1 and its last dimension is `width` (any leading dimensions).

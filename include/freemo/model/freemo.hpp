@@ -155,8 +155,8 @@ struct AdditiveFusion {
   static std::string type_name() { return "add"; }
   template <class T>
   void forward(const Tensor<T>& pose, const Tensor<T>& rhythm, Tensor<T>& prediction) const {
-    prediction = pose;
-    as_vector(prediction) += as_vector(rhythm);
+    ensure_shape_like(prediction, pose);  // no allocation when the prediction has its shape already
+    as_vector(prediction) = as_vector(pose) + as_vector(rhythm);
   }
   template <class T>
   void backward(const Tensor<T>&, const Tensor<T>&, const Tensor<T>& g, Tensor<T>* g_pose, Tensor<T>* g_rhythm) const {
@@ -271,6 +271,7 @@ struct FreeMo {
     Code code, code_rh, code_rf, g_code, g_code_rh, g_code_rf;
     Tensor<T> his_style, fut_style, eps, g_mu, g_logvar, g_z, g_mu2, g_logvar2, g_his_style, g_fut_style, g_e_his,
         g_e_fut, g_e_tmp;
+    Tensor<T> step_e, step_z, step_rhythm, step_pose;  ///< predict's, kept so a steady state allocates nothing
   };
 
   static std::string type_name() {
@@ -548,12 +549,13 @@ struct FreeMo {
   void predict(Weights<T> w, Mode mode, const Tensor<T>& previous, const Tensor<T>& audio, std::size_t steps,
                Rng& rng, Tensor<T>& motion, Workspace& ws, bool latent = true) const {
     const Context ctx{};
-    Tensor<T> e, z;
+    Tensor<T>& e = ws.step_e;
+    Tensor<T>& z = ws.step_z;
     pose.encoder.forward(ctx, enc_w(w), previous, e, ws.enc_his);
     if (mode == Mode::trans && latent) {
       pose.prior.sample(prior_w(w), z, e.shape()[0], rng);
     } else {
-      z = Tensor<T>::from_shape({e.shape()[0], latent_dim});
+      ensure_shape(z, {e.shape()[0], latent_dim});
       z.fill(T(0));
     }
     decode_step(ctx, w, mode, e, z, audio, steps, motion, ws);
@@ -564,7 +566,7 @@ struct FreeMo {
   void predict_with_latent(Weights<T> w, Mode mode, const Tensor<T>& previous, const Tensor<T>& audio,
                            const Tensor<T>& z, std::size_t steps, Tensor<T>& motion, Workspace& ws) const {
     const Context ctx{};
-    Tensor<T> e;
+    Tensor<T>& e = ws.step_e;
     pose.encoder.forward(ctx, enc_w(w), previous, e, ws.enc_his);
     require_shape("FreeMo::predict_with_latent", "z", z, {e.shape()[0], latent_dim});
     for (auto v : z)
@@ -578,11 +580,11 @@ struct FreeMo {
     pose.latent_decoder.forward(ctx, lat_w(w), z, e, ws.code, ws.lat);
     pose.decoder.forward(ctx, dec_w(w), ws.code, steps, motion, ws.dec);
     if (mode == Mode::zero) {
-      Tensor<T> r;
+      Tensor<T>& r = ws.step_rhythm;
       rhythm.generator.forward(ctx, gr_w(w), audio, r, ws.gr);
       require_same_shape("FreeMo::predict", "rhythm output", r, "prediction", motion);
-      Tensor<T> pose = std::move(motion);
-      fusion.forward(pose, r, motion);
+      std::swap(ws.step_pose, motion);  // the pose branch's output; `motion` gets the fusion of both
+      fusion.forward(ws.step_pose, r, motion);
     }
   }
 };

@@ -173,17 +173,24 @@ class Generator {
   /// The next chunk from its audio, (samples, C, A) as the rhythm generator takes it (used in zero mode only), and
   /// its switch code; returns (samples, T, D) in localised units.
   Tensor<T> next(const Tensor<T>& audio, int code) {
+    Tensor<T> out;
+    next(audio, code, out);
+    return out;
+  }
+  /// The same into `out`, which is given the shape (samples, T, D): once the first chunk has sized the model's
+  /// workspace and `out`, a chunk of the paper model's policies allocates nothing (test_generate_allocations).
+  void next(const Tensor<T>& audio, int code, Tensor<T>& out) {
     if (code != 0 && code != 1) throw value_error("generate: switch code " + std::to_string(code) + " (not 0 or 1)");
     const Mode mode = code ? Mode::trans : Mode::zero;
-    Tensor<T> motion;
     const nn::ProductPrecision precision(opt_.precision);
     const nn::detail::bf16::UseWeightCache cached(opt_.precision == nn::Precision::bf16 ? &weights_bf16_ : nullptr);
-    net_->predict(w_, mode, prev_, audio, opt_.frames_per_chunk, rng_, motion, ws_, opt_.latent);
-    prev_ = motion;
+    net_->predict(w_, mode, prev_, audio, opt_.frames_per_chunk, rng_, motion_, ws_, opt_.latent);
+    std::swap(prev_, motion_);  // the new chunk is the next one's history; its old buffer takes the chunk after
     hold_absent_at_mean(prev_);
+    const Tensor<T>& motion = prev_;
     ++done_;
     const std::size_t B = opt_.samples, L = opt_.frames_per_chunk;
-    Tensor<T> out = Tensor<T>::from_shape({B, L, D});
+    ensure_shape(out, {B, L, D});
     for (std::size_t b = 0; b < B; ++b)
       for (std::size_t d = 0; d < D; ++d) {
         const T m = stats_->mean(d), sd = stats_->stddev(d);
@@ -193,7 +200,6 @@ class Generator {
     for (std::size_t p : opt_.absent_points)
       for (std::size_t r = 0; r < B * L; ++r)
         out.data()[r * D + 2 * p] = out.data()[r * D + 2 * p + 1] = std::numeric_limits<T>::quiet_NaN();
-    return out;
   }
 
  private:
@@ -210,7 +216,7 @@ class Generator {
   const motion::NormStats<T>* stats_;
   GenerateOptions opt_;
   Rng rng_;
-  Tensor<T> prev_;
+  Tensor<T> prev_, motion_;
   typename Net::Workspace ws_;
   nn::detail::bf16::WeightCache weights_bf16_;  ///< bf16: each weight converted once, at its first chunk
   std::size_t done_ = 0;

@@ -231,8 +231,12 @@ struct AddLatentDecoder {
   /// z (B, L), his_embedding (B, C + S) -> the decoder's initial state and input s_new.
   void forward(const Context& ctx, Weights<T> w, const Tensor<T>& z, const Tensor<T>& his, DecoderCode<T>& out,
                workspace_type& ws) const {
-    require_last_dim(type_name(), "z", z, L);
-    require_shape(type_name(), "history embedding", his, {z.shape()[0], C + S});
+    const bool fits = z.dimension() == 2 && z.shape()[1] == L && his.dimension() == 2 &&
+                      his.shape()[0] == z.shape()[0] && his.shape()[1] == C + S;
+    if (!fits) {  // the name is built only for the message
+      require_last_dim(type_name(), "z", z, L);
+      require_shape(type_name(), "history embedding", his, {z.shape()[0], C + S});
+    }
     ws.recon = false;
     ws.z = z;
     detail::take_columns(his, 0, C, ws.his_content);

@@ -38,10 +38,9 @@ struct Linear {
   }
 
   void forward(const Context&, Weights<T> w, const Tensor<T>& x, Tensor<T>& y, NoWorkspace&) const {
-    require_last_dim("Linear<" + std::to_string(In) + "," + std::to_string(Out) + ">", "input", x, In);
-    Shape out_shape = shape_of(x);
-    out_shape.back() = Out;
-    ensure_shape(y, out_shape);
+    if (x.dimension() == 0 || x.shape().back() != In)  // the name is built only for the message
+      require_last_dim("Linear<" + std::to_string(In) + "," + std::to_string(Out) + ">", "input", x, In);
+    ensure_shape_like_with_last(y, x, Out);
     auto X = as_matrix(x);
     auto Y = as_matrix(y);
     const auto W = matrix_at(w.params + weight_offset, Out, In);
