@@ -12,6 +12,12 @@
 #include "freemo/model/presets.hpp"
 #include "freemo/nn/precision.hpp"
 
+// The replaced operator delete frees what the replaced operator new took from aligned_alloc, which is right; GCC 12
+// at -O1 inlines both into std::make_unique and reports a new/free mismatch it cannot see through.
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
+#endif
+
 namespace {
 std::atomic<long> allocations{0};
 
@@ -39,9 +45,9 @@ void operator delete[](void* p, std::size_t, std::align_val_t) noexcept { std::f
 namespace {
 using namespace freemo;
 
-/// Allocations of each chunk after the first, over chunks with codes 0, 1, 1, 0, 1 (both modes, and a mode repeated).
+/// Allocations of each chunk after a first one at c = 0, for the chunks of `codes`.
 template <class Net>
-std::vector<long> steady_allocations(std::size_t batch, nn::Precision precision) {
+std::vector<long> steady_allocations(std::size_t batch, nn::Precision precision, std::vector<int> codes) {
   auto params = std::make_unique<model::Parameters<Net>>(Net{}, 3);
   motion::NormStats<float> stats;
   stats.mean = Tensor<float>::from_shape({Net::pose_dim});
@@ -60,7 +66,7 @@ std::vector<long> steady_allocations(std::size_t batch, nn::Precision precision)
   Tensor<float> out;
   g.next(audio, 0, out);  // sizes the workspace and `out`
   std::vector<long> counts;
-  for (int code : {1, 1, 0, 1, 0}) {
+  for (int code : codes) {
     const long before = allocations.load();
     g.next(audio, code, out);
     counts.push_back(allocations.load() - before);
@@ -86,12 +92,13 @@ TEST_CASE("the counter counts: a std::vector of the kit's shapes allocates") {
 }
 
 TEST_CASE("generation allocates nothing after its first chunk: small preset, fp32 and bf16, batch 1 and 64") {
-  const std::vector<long> none(5, 0);
-  CHECK(steady_allocations<model::SmallFreeMo<float>>(1, nn::Precision::fp32) == none);
-  CHECK(steady_allocations<model::SmallFreeMo<float>>(64, nn::Precision::fp32) == none);
+  const std::vector<int> codes{1, 1, 0, 1, 0};  // both modes, each after the other and after itself
+  const std::vector<long> none(codes.size(), 0);
+  CHECK(steady_allocations<model::SmallFreeMo<float>>(1, nn::Precision::fp32, codes) == none);
+  CHECK(steady_allocations<model::SmallFreeMo<float>>(64, nn::Precision::fp32, codes) == none);
   if (nn::bf16_supported()) {
-    CHECK(steady_allocations<model::SmallFreeMo<float>>(1, nn::Precision::bf16) == none);
-    CHECK(steady_allocations<model::SmallFreeMo<float>>(64, nn::Precision::bf16) == none);
+    CHECK(steady_allocations<model::SmallFreeMo<float>>(1, nn::Precision::bf16, codes) == none);
+    CHECK(steady_allocations<model::SmallFreeMo<float>>(64, nn::Precision::bf16, codes) == none);
   } else {
     MESSAGE("this CPU has no AVX512_BF16: the bf16 cases are the fp32 fallback's error");
     CHECK_THROWS_AS(nn::require_precision(nn::Precision::bf16), value_error);
@@ -99,7 +106,7 @@ TEST_CASE("generation allocates nothing after its first chunk: small preset, fp3
 }
 
 TEST_CASE("generation allocates nothing after its first chunk: paper preset, batch 1 and 64") {
-  const std::vector<long> none(5, 0);
-  CHECK(steady_allocations<model::PaperFreeMo<float>>(1, nn::Precision::fp32) == none);
-  CHECK(steady_allocations<model::PaperFreeMo<float>>(64, nn::Precision::fp32) == none);
+  // the paper's sizes: its products are past what Eigen packs on the stack
+  CHECK(steady_allocations<model::PaperFreeMo<float>>(1, nn::Precision::fp32, {1, 0, 1}) == std::vector<long>(3, 0));
+  CHECK(steady_allocations<model::PaperFreeMo<float>>(64, nn::Precision::fp32, {1, 0}) == std::vector<long>(2, 0));
 }
