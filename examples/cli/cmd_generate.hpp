@@ -63,20 +63,6 @@ inline std::vector<int> switch_codes(const Settings& s, const audio::Audio& soun
   return model::switch_codes(spec, inputs, source);
 }
 
-/// --initial: the first 25 frames of (F, 108), or (25, 108) / (1|N, 25, 108) as they are.
-inline Tensor<float> initial_pose(const std::string& path, std::size_t frames, std::size_t dims) {
-  Tensor<float> x = io::load_npy<float>(path);
-  if (x.dimension() == 2 && x.shape()[1] == dims && x.shape()[0] >= frames) {
-    Tensor<float> y = Tensor<float>::from_shape({frames, dims});
-    std::copy(x.data(), x.data() + frames * dims, y.data());
-    return y;
-  }
-  if (x.dimension() == 3) return x;  // generate checks (1|N, 25, 108)
-  throw shape_error("generate: --initial '" + path + "' has shape " + shape_string(x.shape()) + "; expected (F >= " +
-                    std::to_string(frames) + ", " + std::to_string(dims) + ") or (1|N, " + std::to_string(frames) +
-                    ", " + std::to_string(dims) + ")");
-}
-
 template <class Net>
 int run(const Settings& s, const io::Checkpoint& ckpt, const std::string& model_path) {
   namespace fs = std::filesystem;
@@ -102,7 +88,9 @@ int run(const Settings& s, const io::Checkpoint& ckpt, const std::string& model_
                       fopt.name + " frame (" + std::to_string(fopt.frame_length) + " samples)");
   const Tensor<float> features = mfcc.compute(sound.samples);
   const Tensor<float> initial =
-      s.initial.empty() ? card.mean_pose_chunk() : initial_pose(s.initial, card.frames_per_chunk, Net::pose_dim);
+      s.initial.empty() ? card.mean_pose_chunk()
+                        : model::initial_pose_frames(io::load_npy<float>(s.initial), card.frames_per_chunk,
+                                                     Net::pose_dim, "--initial '" + s.initial + "'");
 
   model::GenerateOptions gopt = model::generate_options(card, s.samples, s.seed);
   gopt.precision = nn::parse_precision(s.precision);

@@ -328,19 +328,6 @@ struct GenerateSettings {
   bool smooth_seams = false;
 };
 
-/// `initial` as generate takes it: the first T frames of (F >= T, D), or (T, D) / (1|N, T, D) as they are.
-inline Tensor<float> initial_pose(Tensor<float> x, std::size_t frames, std::size_t dims) {
-  if (x.dimension() == 2 && x.shape()[1] == dims && x.shape()[0] >= frames) {
-    Tensor<float> y = Tensor<float>::from_shape({frames, dims});
-    std::copy(x.data(), x.data() + frames * dims, y.data());
-    return y;
-  }
-  if (x.dimension() == 3) return x;  // generate checks (1|N, T, D)
-  throw shape_error("generate: the initial pose has shape " + shape_string(x.shape()) + "; expected (F >= " +
-                    std::to_string(frames) + ", " + std::to_string(dims) + ") or (1|N, " + std::to_string(frames) +
-                    ", " + std::to_string(dims) + ")");
-}
-
 /// Model.generate: as `freemo generate` (cmd_generate.hpp), returning (samples, frames, D) in localised units.
 template <class Net>
 Tensor<float> generate_with(const Loaded<Net>& m, const Speech& speech, const GenerateSettings& s) {
@@ -352,7 +339,8 @@ Tensor<float> generate_with(const Loaded<Net>& m, const Speech& speech, const Ge
   const audio::MfccOptions fopt = card.feature_options();
   const Tensor<float> features = mfcc_of(speech, fopt, "generate");
   const Tensor<float> initial =
-      s.initial ? initial_pose(*s.initial, card.frames_per_chunk, Net::pose_dim) : card.mean_pose_chunk();
+      s.initial ? model::initial_pose_frames(*s.initial, card.frames_per_chunk, Net::pose_dim, "the initial pose")
+                : card.mean_pose_chunk();
   model::GenerateOptions gopt = model::generate_options(card, s.samples, s.seed);
   gopt.precision = s.precision;
   const std::size_t rows = audio::feature_frames_per_motion_frame(fopt, card.fps);

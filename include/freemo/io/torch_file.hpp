@@ -306,16 +306,14 @@ inline TorchFile parse_torch_file(std::string bytes, std::string source) {
     const PickleValue* info = u.load();
     if (info->kind != PickleValue::Kind::dict) throw format_error(source + ": bad system info in a legacy torch file");
     torch_detail::require_little_endian(info, source);
-    // The object, then the storage keys, then the storages. The object's storages are resolved after the keys.
-    Unpickler object_reader(data.substr(u.pos()), source);
-    const PickleValue* root = object_reader.load();
-    Unpickler keys_reader(data.substr(u.pos() + object_reader.pos()), source);
-    const PickleValue* keys = keys_reader.load();
+    // The object, then the storage keys, then the storages, whose types and sizes come from the persistent ids of
+    // the object's pickle.
+    const PickleValue* root = u.load();
+    const PickleValue* keys = u.load();
     if (keys->kind != PickleValue::Kind::list) throw format_error(source + ": bad storage list in a legacy torch file");
-    std::size_t at = u.pos() + object_reader.pos() + keys_reader.pos();
-    // Each storage's type and size come from its persistent id in the object's pickle.
+    std::size_t at = u.pos();
     std::map<std::string, const PickledStorage*> known;
-    for (const auto& st : object_reader.storages()) known.emplace(st.key, &st);
+    for (const auto& st : u.storages()) known.emplace(st.key, &st);
     for (const PickleValue* k : keys->items) {
       if (k->kind != PickleValue::Kind::string) throw format_error(source + ": a storage key that is not a string");
       if (data.size() - at < 8) throw format_error(source + ": the file ends before storage '" + k->text + "' (truncated?)");

@@ -360,9 +360,9 @@ class Unpickler {
     p->text = name;
     push(p);
   }
-  static std::uint64_t count(std::size_t at, const PickleValue* v, const char* what, const Unpickler& u) {
+  std::uint64_t count(std::size_t at, const PickleValue* v, const char* what) const {
     if (v->kind != PickleValue::Kind::integer || v->integer < 0)
-      u.fail(at, std::string("a tensor's ") + what + " is " + pickle_kind_name(v->kind) + ", not a count");
+      fail(at, std::string("a tensor's ") + what + " is " + pickle_kind_name(v->kind) + ", not a count");
     return static_cast<std::uint64_t>(v->integer);
   }
   const PickleValue* reduce(std::size_t at, const PickleValue* callable, const PickleValue* args) {
@@ -383,14 +383,14 @@ class Unpickler {
       if (a[0]->kind != PickleValue::Kind::storage) fail(at, "_rebuild_tensor_v2 of something that is not a storage");
       PickleValue* t = make(PickleValue::Kind::tensor);
       t->tensor.storage = a[0]->tensor.storage;
-      t->tensor.offset = count(at, a[1], "storage offset", *this);
+      t->tensor.offset = count(at, a[1], "storage offset");
       if (a[2]->kind != PickleValue::Kind::tuple || a[3]->kind != PickleValue::Kind::tuple ||
           a[2]->items.size() != a[3]->items.size())
         fail(at, "a tensor's size and stride are not tuples of one length");
       if (a[2]->items.size() > 16) fail(at, "a tensor of more than 16 dimensions");
       for (std::size_t d = 0; d < a[2]->items.size(); ++d) {
-        t->tensor.size.push_back(count(at, a[2]->items[d], "size", *this));
-        t->tensor.stride.push_back(count(at, a[3]->items[d], "stride", *this));
+        t->tensor.size.push_back(count(at, a[2]->items[d], "size"));
+        t->tensor.stride.push_back(count(at, a[3]->items[d], "stride"));
       }
       return t;
     }
@@ -412,7 +412,7 @@ class Unpickler {
     s->tensor.storage.type = a[1]->text.substr(6);
     s->tensor.storage.key = a[2]->text;
     s->tensor.storage.location = a[3]->text;
-    s->tensor.storage.numel = count(at, a[4], "storage size", *this);
+    s->tensor.storage.numel = count(at, a[4], "storage size");
     storages_.push_back(s->tensor.storage);
     return s;
   }

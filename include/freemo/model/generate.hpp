@@ -21,6 +21,7 @@
 #include <optional>
 #include <span>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "freemo/audio/align.hpp"
@@ -128,6 +129,21 @@ Tensor<T> audio_chunk(const T* rows, std::size_t first, std::size_t have, std::s
 }
 
 }  // namespace generate_detail
+
+/// An initial pose as a caller gives it (a file, an array) for `generate` and `Generator`: the first `frames` frames
+/// of (F >= frames, dims), or (1|N, frames, dims) as it is (generate checks it). `what` names it in the shape_error.
+template <class T>
+Tensor<T> initial_pose_frames(Tensor<T> x, std::size_t frames, std::size_t dims, std::string_view what) {
+  if (x.dimension() == 2 && x.shape()[1] == dims && x.shape()[0] >= frames) {
+    Tensor<T> y = Tensor<T>::from_shape({frames, dims});
+    std::copy(x.data(), x.data() + frames * dims, y.data());
+    return y;
+  }
+  if (x.dimension() == 3) return x;
+  throw shape_error("generate: " + std::string(what) + " has shape " + shape_string(x.shape()) + "; expected (F >= " +
+                    std::to_string(frames) + ", " + std::to_string(dims) + ") or (1|N, " + std::to_string(frames) +
+                    ", " + std::to_string(dims) + ")");
+}
 
 /// The chunk-by-chunk state of a generation: the previous chunk, the prior's Rng, one workspace. The model's
 /// parameters are const and shared (several Generators may run on several threads over one model).

@@ -84,12 +84,12 @@ inline const std::vector<std::pair<std::string, std::string>>& official_names() 
 
 namespace official_detail {
 
-/// The checkpoint of `model` with the tensors of `file` in place of its own, and every misfit found on the way
-/// (`check_only`: the misfits alone, no values converted).
+/// The checkpoint of `model` with the tensors of `file` in place of its own, and every misfit found on the way (after
+/// the first, no more values are converted).
 template <class Net>
 io::Checkpoint fill_from(const Parameters<Net>& model, const io::TorchFile& file,
                          const std::vector<std::pair<std::string, std::string>>& names,
-                         std::vector<std::string>& problems, bool check_only = false) {
+                         std::vector<std::string>& problems) {
   using T = typename Net::scalar_type;
   io::Checkpoint ckpt = io::make_checkpoint(model);
   std::map<std::string, io::StoredTensor*> by_kit;
@@ -123,7 +123,7 @@ io::Checkpoint fill_from(const Parameters<Net>& model, const io::TorchFile& file
       problems.push_back("'" + official + "' holds " + io::torch_dtype_name(src.dtype) + " values");
       continue;
     }
-    if (check_only || !problems.empty()) continue;  // a misfit already: only look for more
+    if (!problems.empty()) continue;  // a misfit already: only look for more
     const std::vector<T> v = src.values<T>();
     dst = io::StoredTensor::from(dst.name, dst.kind, dst.shape, std::span<const T>(v));
   }
@@ -155,16 +155,15 @@ void import_official(Parameters<Net>& model, const io::TorchFile& file, std::str
   io::load_into(model, ckpt, source);  // checks every value is finite before anything is copied
 }
 
-/// The official state dict of `model`, in the official order, float32.
-template <class Net>
-std::vector<io::TorchTensorOut> export_official(
-    const Parameters<Net>& model, const std::vector<std::pair<std::string, std::string>>& names = official_names()) {
-  const io::Checkpoint ckpt = io::make_checkpoint(model);
+namespace official_detail {
+
+/// The official state dict of the parameters and buffers of `ckpt` (a model of type `type`), official order, float32.
+inline std::vector<io::TorchTensorOut> export_checkpoint(const io::Checkpoint& ckpt, const std::string& type,
+                                                         const std::vector<std::pair<std::string, std::string>>& names) {
   std::vector<io::TorchTensorOut> out;
-  std::size_t covered = 0;
   for (const auto& [official, kit] : names) {
     const io::StoredTensor* t = ckpt.find(kit);
-    if (!t) throw value_error("export: " + Parameters<Net>::type_name() + " has no '" + kit + "' (for '" + official + "')");
+    if (!t) throw value_error("export: " + type + " has no '" + kit + "' (for '" + official + "')");
     std::vector<float> values(t->size());
     if (t->scalar == io::ScalarType::float32) {
       t->copy_to(std::span<float>(values));
@@ -173,14 +172,22 @@ std::vector<io::TorchTensorOut> export_official(
       for (std::size_t i = 0; i < d.size(); ++i) values[i] = static_cast<float>(d[i]);
     }
     out.push_back({official, t->shape, std::move(values)});
-    ++covered;
   }
   std::size_t tensors = 0;
   for (const auto& t : ckpt.tensors) tensors += t.kind != io::TensorKind::extra;
-  if (covered != tensors)
-    throw value_error("export: " + std::to_string(tensors - covered) + " tensors of " + Parameters<Net>::type_name() +
+  if (out.size() != tensors)
+    throw value_error("export: " + std::to_string(tensors - out.size()) + " tensors of " + type +
                       " have no official name");
   return out;
+}
+
+}  // namespace official_detail
+
+/// The official state dict of `model`, in the official order, float32.
+template <class Net>
+std::vector<io::TorchTensorOut> export_official(
+    const Parameters<Net>& model, const std::vector<std::pair<std::string, std::string>>& names = official_names()) {
+  return official_detail::export_checkpoint(io::make_checkpoint(model), Parameters<Net>::type_name(), names);
 }
 
 // ---- file to file over the presets ---------------------------------------------------------------------------------
@@ -221,12 +228,18 @@ bool each_preset(F&& f) {
 /// The extra tensor of an imported model that holds the official norm_stats array as read (float64).
 inline constexpr const char* official_norm_stats_name = "freemo.torch.norm_stats";
 
+/// Imports `file` as the preset Net and writes it to `out`; false (nothing written) with `problems` when it does not
+/// fit.
 template <class Net>
-void import_as(const io::TorchFile& file, const std::filesystem::path& ckpt, const std::filesystem::path& out,
+bool import_as(const io::TorchFile& file, const std::filesystem::path& ckpt, const std::filesystem::path& out,
                const std::string& preset, const motion::NormStats<float>* stats, const Tensor<double>* official_stats,
-               TorchImportReport& report) {
+               TorchImportReport& report, std::vector<std::string>& problems) {
   auto model = std::make_unique<Parameters<Net>>();
-  import_official(*model, file, ckpt.string());
+  {
+    const io::Checkpoint filled = fill_from(*model, file, official_names(), problems);
+    if (!problems.empty()) return false;
+    io::load_into(*model, filled, ckpt.string());  // checks every value is finite before anything is copied
+  }
   ModelCard<float> card;
   card.preset = preset;
   card.features = "psf_paper";  // the paper model's MFCC: 13 coefficients at 100 Hz (generate_on_audio.py)
@@ -259,6 +272,7 @@ void import_as(const io::TorchFile& file, const std::filesystem::path& ckpt, con
   report.preset = preset;
   report.tensors = file.state_dict.size();
   report.parameters = Net::parameter_count;
+  return true;
 }
 
 }  // namespace official_detail
@@ -287,17 +301,11 @@ inline TorchImportReport import_torch(const std::filesystem::path& ckpt, const s
   const bool done = official_detail::each_preset([&]<class Net>(const char* name) {
     if (!options.preset.empty() && options.preset != name) return false;
     std::vector<std::string> problems;
-    {
-      const auto probe = std::make_unique<Parameters<Net>>();
-      (void)official_detail::fill_from(*probe, file, official_names(), problems, true);
-    }
-    if (!problems.empty()) {
-      misfits.emplace_back(name, std::move(problems));
-      return false;
-    }
-    official_detail::import_as<Net>(file, ckpt, out, name, stats ? &*stats : nullptr,
-                                    official_stats ? &*official_stats : nullptr, report);
-    return true;
+    if (official_detail::import_as<Net>(file, ckpt, out, name, stats ? &*stats : nullptr,
+                                        official_stats ? &*official_stats : nullptr, report, problems))
+      return true;
+    misfits.emplace_back(name, std::move(problems));
+    return false;
   });
   if (!done) {
     std::string msg = ckpt.string() + ": the state dict" +
@@ -329,8 +337,10 @@ inline TorchExportReport export_torch(const std::filesystem::path& model, const 
   TorchExportReport report;
   const bool done = official_detail::each_preset([&]<class Net>(const char* name) {
     if (ckpt.model_type != Parameters<Net>::type_name()) return false;
-    auto params = std::make_unique<Parameters<Net>>();
-    io::load_into(*params, ckpt, model.string());
+    {  // the checkpoint must fit the preset exactly (shapes, finite values) before it is exported as it is
+      auto params = std::make_unique<Parameters<Net>>();
+      io::load_into(*params, ckpt, model.string());
+    }
     auto number = [&](const char* key) -> std::int64_t {
       const auto it = card.metadata.find(key);
       if (it == card.metadata.end()) return 0;
@@ -340,7 +350,7 @@ inline TorchExportReport export_torch(const std::filesystem::path& model, const 
         return 0;
       }
     };
-    const auto tensors = export_official(*params);
+    const auto tensors = official_detail::export_checkpoint(ckpt, ckpt.model_type, official_names());
     io::write_torch_file(out, tensors, "generator",
                          {{"epoch", number("freemo.torch.epoch")}, {"global_steps", number("freemo.torch.global_steps")}});
     report.preset = name;
