@@ -48,11 +48,12 @@ inline std::size_t feature_frames_per_motion_frame(const MfccOptions& options, d
   return feature_rows_per_motion_frame(options.frame_rate(), motion_fps, options.name + " features");
 }
 
-/// Rows [per_motion_frame * a, per_motion_frame * b) of features (frames, C), padded past its end as `padding` says.
+/// Visits rows [per_motion_frame * a, per_motion_frame * b) of features (frames, C), padded past its end as
+/// `padding` says: row(i, src) for i = 0 .. rows - 1, `src` the C values of that row, or nullptr for a zero row.
 /// shape_error when features is not 2-D; value_error when b < a, or when reflect-padding finds no row of the slice.
-template <class T>
-Tensor<T> features_for_motion_frames(const Tensor<T>& features, std::size_t a, std::size_t b,
-                                     std::size_t per_motion_frame, ChunkPadding padding = ChunkPadding::zeros) {
+template <class T, class RowSink>
+void visit_features_for_motion_frames(const Tensor<T>& features, std::size_t a, std::size_t b,
+                                      std::size_t per_motion_frame, ChunkPadding padding, RowSink&& row) {
   if (features.dimension() != 2)
     throw shape_error("freemo::audio::features_for_motion_frames: features must be (frames, coefficients), got " +
                       shape_string(features.shape()));
@@ -67,14 +68,12 @@ Tensor<T> features_for_motion_frames(const Tensor<T>& features, std::size_t a, s
     throw value_error("freemo::audio::features_for_motion_frames: motion frames [" + std::to_string(a) + ", " +
                       std::to_string(b) + ") start past the " + std::to_string(frames) +
                       " feature frames; there is nothing to reflect");
-  Tensor<T> out = Tensor<T>::from_shape({rows, C});
   const T* src = avail ? features.data() + r0 * C : features.data();
-  T* dst = out.data();
   for (std::size_t i = 0; i < rows; ++i) {
     std::size_t k = i;
     if (i >= avail) {
       if (padding == ChunkPadding::zeros) {
-        for (std::size_t c = 0; c < C; ++c) dst[i * C + c] = T(0);
+        row(i, static_cast<const T*>(nullptr));
         continue;
       }
       if (avail == 1) {
@@ -84,8 +83,22 @@ Tensor<T> features_for_motion_frames(const Tensor<T>& features, std::size_t a, s
         k = m < avail ? m : period - m;
       }
     }
-    for (std::size_t c = 0; c < C; ++c) dst[i * C + c] = src[k * C + c];
+    row(i, src + k * C);
   }
+}
+
+/// Rows [per_motion_frame * a, per_motion_frame * b) of features (frames, C), padded past its end as `padding` says.
+/// shape_error when features is not 2-D; value_error when b < a, or when reflect-padding finds no row of the slice.
+template <class T>
+Tensor<T> features_for_motion_frames(const Tensor<T>& features, std::size_t a, std::size_t b,
+                                     std::size_t per_motion_frame, ChunkPadding padding = ChunkPadding::zeros) {
+  Tensor<T> out;
+  const std::size_t C = features.dimension() == 2 ? features.shape()[1] : 0;
+  if (features.dimension() == 2 && b >= a) out = Tensor<T>::from_shape({(b - a) * per_motion_frame, C});
+  visit_features_for_motion_frames(features, a, b, per_motion_frame, padding, [&](std::size_t i, const T* src) {
+    T* dst = out.data() + i * C;
+    for (std::size_t c = 0; c < C; ++c) dst[c] = src ? src[c] : T(0);
+  });
   return out;
 }
 

@@ -53,7 +53,8 @@ template <class T>
 struct Outputs {
   Tensor<T> prediction;       ///< (B, P, T): pose-mode prediction (+ rhythm in zero mode)
   Tensor<T> pose_prediction;  ///< f_dec(h_dec(z, e_{i-1}))
-  Tensor<T> rhythm;           ///< G_r(audio) (zero mode)
+  Tensor<T> rhythm;           ///< G_r(audio) (zero mode; empty after a trans-mode batch)
+  Tensor<T> rhythm_memory;    ///< the zero mode's rhythm buffer, kept while a trans-mode batch leaves `rhythm` empty
   Tensor<T> mu, logvar, z;    ///< (B, L)
   Tensor<T> recon_history, recon_future;  ///< L_reg reconstructions
   Tensor<T> e_history, e_future;          ///< embeddings
@@ -68,6 +69,14 @@ struct LossGradients {
   Tensor<T> mu, logvar;                   ///< (B, L): the L_vae part (the reparameterisation's is added in backward)
   Tensor<T> z;                            ///< (B, L): the divergence's gradient through the draw (empty: none)
   Tensor<T> recon_history, recon_future;  ///< L_reg
+};
+
+/// FreeMo::loss's temporaries, kept between calls so a training step's steady state allocates nothing.
+template <class T>
+struct LossWorkspace {
+  Tensor<T> g_velocity, rec_mask, future_present, history_present, centred_future, g_pose, g_fused_rhythm;
+  DivergenceGradients<T> divergence;
+  AlignedVector<T> prior_gradient;
 };
 
 // ---- the objective ---------------------------------------------------------------------------------------------
@@ -272,14 +281,19 @@ struct FreeMo {
     Tensor<T> his_style, fut_style, eps, g_mu, g_logvar, g_z, g_mu2, g_logvar2, g_his_style, g_fut_style, g_e_his,
         g_e_fut, g_e_tmp;
     Tensor<T> step_e, step_z, step_rhythm, step_pose;  ///< predict's, kept so a steady state allocates nothing
+    LossGradients<T> loss_gradients;                    ///< objective's, for the same reason
+    LossWorkspace<T> loss;
   };
 
-  static std::string type_name() {
-    return std::string("FreeMo<") + nn::scalar_name<T>() + "," + nn::layer_type_name<Enc>() + "," + nn::layer_type_name<Post>() + "," +
-           nn::layer_type_name<LatDec>() + "," + nn::layer_type_name<Dec>() + "," + nn::layer_type_name<Gr>() +
-           (std::is_same_v<Dist, DiagonalGaussian> ? std::string() : "," + nn::layer_type_name<Dist>()) +
-           (std::is_same_v<Fusion, AdditiveFusion> ? std::string() : "," + nn::layer_type_name<Fusion>()) +
-           Objective::type_suffix() + ">";
+  static const std::string& type_name() {
+    static const std::string name = [] {
+      return std::string("FreeMo<") + nn::scalar_name<T>() + "," + nn::layer_type_name<Enc>() + "," + nn::layer_type_name<Post>() + "," +
+             nn::layer_type_name<LatDec>() + "," + nn::layer_type_name<Dec>() + "," + nn::layer_type_name<Gr>() +
+             (std::is_same_v<Dist, DiagonalGaussian> ? std::string() : "," + nn::layer_type_name<Dist>()) +
+             (std::is_same_v<Fusion, AdditiveFusion> ? std::string() : "," + nn::layer_type_name<Fusion>()) +
+             Objective::type_suffix() + ">";
+    }();
+    return name;
   }
 
   void describe(ParameterTable& t, const Scope& s) const {
@@ -306,9 +320,9 @@ struct FreeMo {
   LossTerms objective(const Context& ctx, Weights<T> w, Mode mode, const Window<T>& in, const LossOptions& opt,
                       std::uint64_t step, T* grads, Outputs<T>& out, Workspace& ws) const {
     forward_pass(ctx, w, mode, in, out, ws);
-    if (!grads) return loss(w, mode, in, out, opt, step, nullptr, nullptr);
-    LossGradients<T> g;
-    const LossTerms L = loss(w, mode, in, out, opt, step, &g, grads);
+    if (!grads) return loss(w, mode, in, out, opt, step, nullptr, nullptr, &ws.loss);
+    LossGradients<T>& g = ws.loss_gradients;
+    const LossTerms L = loss(w, mode, in, out, opt, step, &g, grads, &ws.loss);
     backward_pass(w, mode, in, out, g, grads, ws);
     return L;
   }
@@ -317,7 +331,7 @@ struct FreeMo {
   /// drawn from ctx.child(3).seed).
   void forward_pass(const Context& ctx, Weights<T> w, Mode mode, const Window<T>& in, Outputs<T>& out,
                     Workspace& ws) const {
-    const std::string who = "FreeMo::objective";
+    constexpr std::string_view who = "FreeMo::objective";
     if (in.history.dimension() != 3 || in.history.shape()[1] != pose_dim || in.history.shape()[2] == 0)
       require_shape(who, "history", in.history, {0, pose_dim, 1});
     if (in.future.dimension() != 3 || in.future.shape()[0] != in.history.shape()[0] ||
@@ -342,11 +356,12 @@ struct FreeMo {
         ws.eps = in.noise;
       } else {
         Rng rng(ctx.child(3).seed);
-        ws.eps = nn::standard_normal<T>(shape_of(out.mu), rng);
+        ensure_shape_like(ws.eps, out.mu);
+        nn::fill_standard_normal(ws.eps, rng);
       }
       distribution().sample(out.mu, out.logvar, ws.eps, out.z);
     } else {
-      out.z = Tensor<T>::from_shape(shape_of(out.mu));
+      ensure_shape_like(out.z, out.mu);
       out.z.fill(T(0));
     }
     lat.forward(ctx.child(4), lat_w(w), out.z, out.e_history, ws.code, ws.lat);
@@ -355,12 +370,14 @@ struct FreeMo {
     if (!trans) {
       if (in.audio.dimension() != 3 || in.audio.shape()[0] != B || in.audio.shape()[1] != audio_dim)
         require_shape(who, "audio", in.audio, {B, audio_dim, 0});
+      if (!detail::holds_values(out.rhythm) && detail::holds_values(out.rhythm_memory))
+        std::swap(out.rhythm, out.rhythm_memory);
       gr.forward(ctx.child(6), gr_w(w), in.audio, out.rhythm, ws.gr);
       require_same_shape(who, "rhythm output", out.rhythm, "future", in.future);
       fusion.forward(out.pose_prediction, out.rhythm, out.prediction);
     } else {
       out.prediction = out.pose_prediction;
-      out.rhythm = Tensor<T>();
+      if (detail::holds_values(out.rhythm)) std::swap(out.rhythm, out.rhythm_memory);  // empty, memory kept
     }
     lat.reconstruct(ctx.child(7), lat_w(w), out.e_history, ws.code_rh, ws.lat_rh);
     dec.forward(ctx.child(8), dec_w(w), ws.code_rh, in.history.shape()[2], out.recon_history, ws.dec_rh);
@@ -370,18 +387,22 @@ struct FreeMo {
 
   /// Phase 2, for a prior without parameters: it needs none of the model's.
   static LossTerms loss(Mode mode, const Window<T>& in, const Outputs<T>& out, const LossOptions& opt,
-                        std::uint64_t step, LossGradients<T>* g)
+                        std::uint64_t step, LossGradients<T>* g, LossWorkspace<T>* lws = nullptr)
     requires(!prior_has_parameters)
   {
-    return FreeMo{}.loss(Weights<T>{}, mode, in, out, opt, step, g, nullptr);
+    return FreeMo{}.loss(Weights<T>{}, mode, in, out, opt, step, g, nullptr, lws);
   }
 
   /// Phase 2: the loss terms of a whole batch from its inputs and outputs (paper eq. 5-11, official HEAD
   /// freeMo_dev.py L692-832) and, with `g`, the gradients of the weighted total with respect to the outputs. The
   /// c = 1 L_vae is the prior's divergence (Prior::divergence); a prior with parameters reads them from `w` and,
   /// with `grads` (the model's whole gradient buffer), ACCUMULATES its weighted parameter gradients there.
+  /// `lws` keeps the temporaries between calls (none given: they are made for this call).
   LossTerms loss(Weights<T> w, Mode mode, const Window<T>& in, const Outputs<T>& out, const LossOptions& opt,
-                 std::uint64_t step, LossGradients<T>* g, T* grads) const {
+                 std::uint64_t step, LossGradients<T>* g, T* grads, LossWorkspace<T>* lws = nullptr) const {
+    std::optional<LossWorkspace<T>> own_workspace;
+    if (!lws) lws = &own_workspace.emplace();
+    LossWorkspace<T>& ls = *lws;
     opt.validate();
     const bool trans = mode == Mode::trans;
     LossTerms L;
@@ -390,23 +411,25 @@ struct FreeMo {
     L.w_rhythm = trans ? 0.0 : opt.audio.at(step);
     L.w_reg = opt.recon_input.at(step);
     L.w_velocity = opt.velocity.at(step);
-    Tensor<T> g_vel;
-    // With mask_missing, the missing points' values (nullopt: none is missing, the official unmasked terms).
-    const std::optional<Tensor<T>> fut_present =
-        opt.mask_missing ? present_mask(in.confidence, in.future) : std::nullopt;
-    const std::optional<Tensor<T>> his_present =
-        opt.mask_missing ? present_mask(in.history_confidence, in.history) : std::nullopt;
-    const Tensor<T>* fp = fut_present ? &*fut_present : nullptr;
-    const Tensor<T>* hp = his_present ? &*his_present : nullptr;
+    Tensor<T>& g_vel = ls.g_velocity;
+    // With mask_missing, the missing points' values (null: none is missing, the official unmasked terms).
+    const Tensor<T>* fp =
+        opt.mask_missing && present_mask_into(in.confidence, in.future, ls.future_present) ? &ls.future_present
+                                                                                             : nullptr;
+    const Tensor<T>* hp = opt.mask_missing && present_mask_into(in.history_confidence, in.history,
+                                                                ls.history_present)
+                              ? &ls.history_present
+                              : nullptr;
     if (trans) {
-      const Tensor<T> mask = confidence_mask(in.confidence, in.future, opt.confidence_threshold);
-      L.rec = nn::mse_loss(out.prediction, in.future, g ? &g->prediction : nullptr, &mask);
-      L.vae = prior_divergence(w, out, opt, L.w_vae, g, grads);
+      confidence_mask_into(in.confidence, in.future, opt.confidence_threshold, ls.rec_mask);
+      L.rec = nn::mse_loss(out.prediction, in.future, g ? &g->prediction : nullptr, &ls.rec_mask);
+      L.vae = prior_divergence(w, out, opt, L.w_vae, g, grads, ls);
     } else {
       L.rec = nn::mse_loss(out.prediction, in.future, g ? &g->prediction : nullptr, fp);
       L.vae = zero_latent_loss(out.mu, out.logvar, opt.zero_latent_form, g ? &g->mu : nullptr,
                                g ? &g->logvar : nullptr);
-      L.rhythm = nn::mse_loss(out.rhythm, temporally_centred(in.future, fp), g ? &g->rhythm : nullptr, fp);
+      temporally_centred_into(in.future, fp, ls.centred_future);
+      L.rhythm = nn::mse_loss(out.rhythm, ls.centred_future, g ? &g->rhythm : nullptr, fp);
     }
     L.velocity =
         velocity_loss(out.prediction, in.future, in.history, opt.velocity_length, g ? &g_vel : nullptr, fp, hp);
@@ -435,10 +458,9 @@ struct FreeMo {
     as_vector(g->prediction) = wr * as_vector(g->prediction) + wl * as_vector(g_vel);
     for (auto& [wt, gt] : extra_g) add_scaled(g->prediction, gt.prediction, wt);
     if (!trans) {  // through the fusion: g->prediction becomes the pose-mode prediction's gradient
-      Tensor<T> g_pose, g_fused_rhythm;
-      fusion.backward(out.pose_prediction, out.rhythm, g->prediction, &g_pose, &g_fused_rhythm);
-      as_vector(g->rhythm) = as_vector(g_fused_rhythm) + wa * as_vector(g->rhythm);
-      g->prediction = std::move(g_pose);
+      fusion.backward(out.pose_prediction, out.rhythm, g->prediction, &ls.g_pose, &ls.g_fused_rhythm);
+      as_vector(g->rhythm) = as_vector(ls.g_fused_rhythm) + wa * as_vector(g->rhythm);
+      std::swap(g->prediction, ls.g_pose);  // both buffers stay for the next call
     }
     as_vector(g->mu) *= wv;
     as_vector(g->logvar) *= wv;
@@ -481,12 +503,13 @@ struct FreeMo {
   /// g->logvar, g->z (unweighted; `loss` weights them); the prior's parameter gradients, weighted by `weight`, are
   /// added into grads.
   double prior_divergence(Weights<T> w, const Outputs<T>& out, const LossOptions& opt, double weight,
-                          LossGradients<T>* g, T* grads) const {
-    DivergenceGradients<T> dg;
+                          LossGradients<T>* g, T* grads, LossWorkspace<T>& ls) const {
+    DivergenceGradients<T>& dg = ls.divergence;
     DivergenceGradients<T>* gp = g ? &dg : nullptr;
     double value = 0;
     if constexpr (prior_has_parameters) {
-      AlignedVector<T> own;
+      AlignedVector<T>& own = ls.prior_gradient;
+      own.clear();
       if (g && grads) own.assign(nn::parameter_count_v<Pr>, T(0));
       value = static_cast<double>(pose.prior.divergence(prior_w(w), out.mu, out.logvar, out.z,
                                                         DivergenceOptions{opt.kl_tolerance}, gp,
@@ -497,10 +520,10 @@ struct FreeMo {
       value = static_cast<double>(pose.prior.divergence(prior_w(w), out.mu, out.logvar, out.z,
                                                         DivergenceOptions{opt.kl_tolerance}, gp, nullptr));
     }
-    if (g) {
-      g->mu = std::move(dg.mu);
-      g->logvar = std::move(dg.logvar);
-      g->z = std::move(dg.z);
+    if (g) {  // copied, not moved: both keep their memory for the next call
+      g->mu = dg.mu;
+      g->logvar = dg.logvar;
+      if (detail::holds_values(dg.z) || detail::holds_values(g->z)) g->z = dg.z;
       if (detail::holds_values(g->z)) require_same_shape("FreeMo::loss", "prior's gradient of z", g->z, "z", out.z);
     }
     return value;

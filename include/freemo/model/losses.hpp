@@ -144,10 +144,7 @@ struct LossTerms {
 template <class T>
 T gated_kl(const Tensor<T>& mu, const Tensor<T>& logvar, double tolerance, nn::out_t<T>* g_mu,
            nn::out_t<T>* g_logvar) {
-  const Tensor<T> rows = nn::kl_standard_normal_rows(mu, logvar);
-  bool open = false;
-  for (auto v : rows) open = open || static_cast<double>(v) > tolerance;
-  if (open) return nn::kl_standard_normal(mu, logvar, g_mu, g_logvar);
+  if (nn::some_kl_row_exceeds(mu, logvar, tolerance)) return nn::kl_standard_normal(mu, logvar, g_mu, g_logvar);
   if (g_mu) {
     ensure_shape_like(*g_mu, mu);
     g_mu->fill(T(0));
@@ -182,21 +179,28 @@ T zero_latent_loss(const Tensor<T>& mu, const Tensor<T>& logvar, ZeroLatentLoss 
 
 /// L_r target: M - mean_t M for motion (B, P, T). With `present` (same shape, 1 where the value is present, 0 where
 /// its point is missing), the mean of each row is taken over its present values only.
+/// temporally_centred into `out` (sized to the motion's shape; its storage reused).
 template <class T>
-Tensor<T> temporally_centred(const Tensor<T>& motion, const Tensor<T>* present = nullptr) {
-  Tensor<T> out = motion;
+void temporally_centred_into(const Tensor<T>& motion, const Tensor<T>* present, Tensor<T>& out) {
+  if (present) require_same_shape("temporally_centred", "present", *present, "motion", motion);
+  out = motion;
   const std::size_t L = motion.shape()[2];
   auto M = as_matrix(out);  // rows (b, p), columns t
   if (!present) {
     for (Eigen::Index r = 0; r < M.rows(); ++r) M.row(r).array() -= M.row(r).sum() / static_cast<T>(L);
-    return out;
+    return;
   }
-  require_same_shape("temporally_centred", "present", *present, "motion", motion);
   const auto K = as_matrix(*present);
   for (Eigen::Index r = 0; r < M.rows(); ++r) {
     const T n = K.row(r).sum();
     if (n > T(0)) M.row(r).array() -= (M.row(r).array() * K.row(r).array()).sum() / n;
   }
+}
+
+template <class T>
+Tensor<T> temporally_centred(const Tensor<T>& motion, const Tensor<T>* present = nullptr) {
+  Tensor<T> out;
+  temporally_centred_into(motion, present, out);
   return out;
 }
 
@@ -261,29 +265,45 @@ T velocity_loss(const Tensor<T>& pred, const Tensor<T>& target, const Tensor<T>&
 /// official losses. With LossOptions::mask_missing, missing points (confidence 0: a point the source cannot fill,
 /// such as the face of a capture skeleton) are left out of every loss term that compares with the ground truth; the
 /// official code masks only the trans-mode L_rec, by confidence_mask below.
+/// present_mask into `m` (its storage reused): false, `m` untouched, where present_mask gives nullopt.
 template <class T>
-std::optional<Tensor<T>> present_mask(const Tensor<T>& confidence, const Tensor<T>& like) {
-  if (confidence.dimension() == 0 || confidence.size() == 0) return std::nullopt;
+bool present_mask_into(const Tensor<T>& confidence, const Tensor<T>& like, Tensor<T>& m) {
+  if (confidence.dimension() == 0 || confidence.size() == 0) return false;
   require_same_shape("present_mask", "confidence", confidence, "motion", like);
   bool any_missing = false;
   for (std::size_t i = 0; i < confidence.size() && !any_missing; ++i) any_missing = !(confidence.data()[i] > T(0));
-  if (!any_missing) return std::nullopt;
-  Tensor<T> m = Tensor<T>::from_shape(shape_of(like));
+  if (!any_missing) return false;
+  ensure_shape_like(m, like);
   for (std::size_t i = 0; i < m.size(); ++i) m.data()[i] = confidence.data()[i] > T(0) ? T(1) : T(0);
+  return true;
+}
+
+template <class T>
+std::optional<Tensor<T>> present_mask(const Tensor<T>& confidence, const Tensor<T>& like) {
+  Tensor<T> m;
+  if (!present_mask_into(confidence, like, m)) return std::nullopt;
   return m;
 }
 
-/// The L_rec mask of a trans window: 1 where confidence >= threshold, else 0. Empty confidence: all ones.
+/// The L_rec mask of a trans window into `m` (its storage reused): 1 where confidence >= threshold, else 0. Empty
+/// confidence: all ones.
 template <class T>
-Tensor<T> confidence_mask(const Tensor<T>& confidence, const Tensor<T>& like, double threshold) {
-  Tensor<T> m = Tensor<T>::from_shape(shape_of(like));
+void confidence_mask_into(const Tensor<T>& confidence, const Tensor<T>& like, double threshold, Tensor<T>& m) {
+  if (confidence.dimension() != 0 && confidence.size() != 0)
+    require_same_shape("confidence_mask", "confidence", confidence, "motion", like);
+  ensure_shape_like(m, like);
   if (confidence.dimension() == 0 || confidence.size() == 0) {
     m.fill(T(1));
-    return m;
+    return;
   }
-  require_same_shape("confidence_mask", "confidence", confidence, "motion", like);
   for (std::size_t i = 0; i < m.size(); ++i)
     m.data()[i] = static_cast<double>(confidence.data()[i]) >= threshold ? T(1) : T(0);
+}
+
+template <class T>
+Tensor<T> confidence_mask(const Tensor<T>& confidence, const Tensor<T>& like, double threshold) {
+  Tensor<T> m;
+  confidence_mask_into(confidence, like, threshold, m);
   return m;
 }
 

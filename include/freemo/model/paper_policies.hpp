@@ -67,12 +67,15 @@ struct RecurrentMotionEncoder {
     typename Rnn::workspace_type rnn;
     typename Norm::workspace_type norm;
     nn::NoWorkspace fc;
-    Tensor<T> x, y, last, raw, style_raw, style, g_style, g_raw, g_last, g_y, g_x;
+    Tensor<T> x, y, last, raw, style_raw, style, g_style, g_style_raw, g_raw, g_last, g_y, g_x;
   };
 
-  static std::string type_name() {
-    return "RecurrentMotionEncoder<" + nn::layer_type_name<RnnLayer>() + "," + std::to_string(C) + "," +
-           std::to_string(S) + ">";
+  static const std::string& type_name() {
+    static const std::string name = [] {
+      return "RecurrentMotionEncoder<" + nn::layer_type_name<RnnLayer>() + "," + std::to_string(C) + "," +
+             std::to_string(S) + ">";
+    }();
+    return name;
   }
   void describe(ParameterTable& t, const Scope& s) const { members::describe(*this, t, s); }
   void initialize(T* p, T* b, Rng& rng) const { members::initialize(*this, p, b, rng); }
@@ -100,13 +103,13 @@ struct RecurrentMotionEncoder {
     const std::size_t B = motion.shape()[0];
     require_shape(type_name(), "embedding gradient", ge, {B, C + S});
     detail::take_columns(ge, C, S, ws.g_style);
-    Tensor<T> g_style_raw;
-    style_norm.backward(w.at(off[2], 0), grads + off[2], ws.style_raw, ws.style, ws.g_style, &g_style_raw, ws.norm);
+    style_norm.backward(w.at(off[2], 0), grads + off[2], ws.style_raw, ws.style, ws.g_style, &ws.g_style_raw,
+                        ws.norm);
     ensure_shape(ws.g_raw, {B, C + S});
     as_matrix(ws.g_raw).leftCols(static_cast<Eigen::Index>(C)) = as_matrix(ge).leftCols(static_cast<Eigen::Index>(C));
-    as_matrix(ws.g_raw).rightCols(static_cast<Eigen::Index>(S)) = as_matrix(g_style_raw);
+    as_matrix(ws.g_raw).rightCols(static_cast<Eigen::Index>(S)) = as_matrix(ws.g_style_raw);
     fc.backward(w.at(off[1], 0), grads + off[1], ws.last, ws.raw, ws.g_raw, &ws.g_last, ws.fc);
-    ws.g_y = Tensor<T>::from_shape(shape_of(ws.y));
+    ensure_shape_like(ws.g_y, ws.y);
     ws.g_y.fill(T(0));
     as_matrix(ws.g_y).bottomRows(static_cast<Eigen::Index>(B)) = as_matrix(ws.g_last);
     rnn.backward(w.at(off[0], 0), grads + off[0], ws.x, ws.y, ws.g_y, gmotion ? &ws.g_x : nullptr, ws.rnn);
@@ -146,8 +149,11 @@ struct ResPosteriorEncoder {
     Tensor<T> d, n, h, mu, logvar, g_h, g_h2, g_n, g_d;
   };
 
-  static std::string type_name() {
-    return "ResPosteriorEncoder<" + std::to_string(S) + "," + std::to_string(F) + "," + std::to_string(L) + ">";
+  static const std::string& type_name() {
+    static const std::string name = [] {
+      return "ResPosteriorEncoder<" + std::to_string(S) + "," + std::to_string(F) + "," + std::to_string(L) + ">";
+    }();
+    return name;
   }
   void describe(ParameterTable& t, const Scope& s) const { members::describe(*this, t, s); }
   void initialize(T* p, T* b, Rng& rng) const { members::initialize(*this, p, b, rng); }
@@ -221,9 +227,12 @@ struct AddLatentDecoder {
     Tensor<T> g_h_pre, g_h, g_h2, g_code_in, g_s_new, g_pre, g_cat, g_zm, g_style, scratch_h, scratch_c;
   };
 
-  static std::string type_name() {
-    return "AddLatentDecoder<" + std::to_string(L) + "," + std::to_string(C) + "," + std::to_string(S) + "," +
-           std::to_string(F) + "," + std::to_string(H) + ">";
+  static const std::string& type_name() {
+    static const std::string name = [] {
+      return "AddLatentDecoder<" + std::to_string(L) + "," + std::to_string(C) + "," + std::to_string(S) + "," +
+             std::to_string(F) + "," + std::to_string(H) + ">";
+    }();
+    return name;
   }
   void describe(ParameterTable& t, const Scope& s) const { members::describe(*this, t, s); }
   void initialize(T* p, T* b, Rng& rng) const { members::initialize(*this, p, b, rng); }
@@ -258,7 +267,7 @@ struct AddLatentDecoder {
     state_backward(w, grads, g, ws);
     // code_in = [his_content | s_new]
     detail::take_columns(ws.g_code_in, C, S, ws.g_s_new);
-    const Tensor<T>& g_in = detail::or_zeros(g.input, shape_of(ws.s_new), ws.scratch_h);
+    const Tensor<T>& g_in = detail::or_zeros_like(g.input, ws.s_new, ws.scratch_h);
     as_vector(ws.g_s_new) += as_vector(g_in);
     post_norm.backward(w.at(off[2], 0), grads + off[2], ws.pre, ws.s_new, ws.g_s_new, &ws.g_pre, ws.post);
     transition.backward(w.at(off[1], 0), grads + off[1], ws.cat, ws.t, ws.g_pre, &ws.g_cat, ws.trans);
@@ -292,7 +301,7 @@ struct AddLatentDecoder {
     if (g_embedding) {
       *g_embedding = ws.g_code_in;
       const std::size_t B = ws.code_in.shape()[0];
-      const Tensor<T>& g_in = detail::or_zeros(g.input, Shape{B, S}, ws.scratch_h);
+      const Tensor<T>& g_in = detail::or_zeros(g.input, {B, S}, ws.scratch_h);
       as_matrix(*g_embedding).rightCols(static_cast<Eigen::Index>(S)) += as_matrix(g_in);
     }
   }
@@ -307,14 +316,13 @@ struct AddLatentDecoder {
     out.state.c = ws.c;
   }
   void state_backward(Weights<T> w, T* grads, const DecoderCode<T>& g, workspace_type& ws) const {
-    const Shape hs = shape_of(ws.h_pre);
-    const Tensor<T>& gh = detail::or_zeros(g.state.h, hs, ws.scratch_h);
-    ensure_shape(ws.g_h_pre, hs);
+    const Tensor<T>& gh = detail::or_zeros_like(g.state.h, ws.h_pre, ws.scratch_h);
+    ensure_shape_like(ws.g_h_pre, ws.h_pre);
     {
       auto th = as_vector(ws.h_pre).array().tanh();
       as_vector(ws.g_h_pre) = (as_vector(gh).array() * (T(1) - th * th)).matrix();
     }
-    const Tensor<T>& gc = detail::or_zeros(g.state.c, hs, ws.scratch_c);
+    const Tensor<T>& gc = detail::or_zeros_like(g.state.c, ws.h_pre, ws.scratch_c);
     h_fc.backward(w.at(off[4], 0), grads + off[4], ws.h, ws.h_pre, ws.g_h_pre, &ws.g_h, ws.fc);
     c_fc.backward(w.at(off[5], 0), grads + off[5], ws.h, ws.c, gc, &ws.g_h2, ws.fc);
     as_vector(ws.g_h) += as_vector(ws.g_h2);
@@ -346,8 +354,11 @@ struct LstmMotionDecoder {
     Tensor<T> x, y, proj, g_proj, g_y;  ///< x: the (B, I) input given at every step
   };
 
-  static std::string type_name() {
-    return "LstmMotionDecoder<" + std::to_string(I) + "," + std::to_string(H) + "," + std::to_string(P) + ">";
+  static const std::string& type_name() {
+    static const std::string name = [] {
+      return "LstmMotionDecoder<" + std::to_string(I) + "," + std::to_string(H) + "," + std::to_string(P) + ">";
+    }();
+    return name;
   }
   void describe(ParameterTable& t, const Scope& s) const { members::describe(*this, t, s); }
   void initialize(T* p, T* b, Rng& rng) const { members::initialize(*this, p, b, rng); }
@@ -390,7 +401,7 @@ struct StandardNormalPrior {
   }
   T divergence(Weights<T>, const Tensor<T>& mu, const Tensor<T>& logvar, const Tensor<T>&,
                const DivergenceOptions& options, DivergenceGradients<T>* g, T*) const {
-    if (g) g->z = Tensor<T>();
+    if (g && detail::holds_values(g->z)) g->z = Tensor<T>();  // empty: this divergence does not use the draw
     return gated_kl(mu, logvar, options.tolerance, g ? &g->mu : nullptr, g ? &g->logvar : nullptr);
   }
 };

@@ -3,8 +3,10 @@
 // (the official code permutes motion chunks to time-major before its recurrent layers, Oct-2021 nets/Core.py).
 #pragma once
 
+#include <algorithm>
 #include <array>
 #include <cstddef>
+#include <initializer_list>
 #include <string>
 #include <utility>
 
@@ -151,15 +153,31 @@ bool holds_values(const Tensor<T>& t) {
 }
 
 /// A tensor of `shape` that is `g` when given, zeros when `g` is empty (the convention for absent gradients).
-template <class T>
-const Tensor<T>& or_zeros(const Tensor<T>& g, const Shape& shape, Tensor<T>& scratch) {
-  if (g.dimension() != 0 && g.size() != 0 && shape_of(g) == shape) return g;
-  if (g.dimension() != 0 && g.size() != 0)
+/// `scratch` keeps its memory between calls.
+template <class T, class Dims>
+const Tensor<T>& or_zeros_of(const Tensor<T>& g, const Dims& shape, Tensor<T>& scratch) {
+  const bool fits = g.dimension() == shape.size() && std::equal(shape.begin(), shape.end(), g.shape().begin());
+  if (holds_values(g) && fits) return g;
+  if (holds_values(g))
     throw shape_error("freemo model: gradient of shape " + shape_string(g.shape()) + ", expected " +
                       shape_string(shape));
-  scratch = Tensor<T>::from_shape(shape);
+  if (!(scratch.dimension() == shape.size() && std::equal(shape.begin(), shape.end(), scratch.shape().begin())))
+    scratch.resize(Shape(shape.begin(), shape.end()));
   scratch.fill(T(0));
   return scratch;
+}
+template <class T>
+const Tensor<T>& or_zeros(const Tensor<T>& g, const Shape& shape, Tensor<T>& scratch) {
+  return or_zeros_of(g, shape, scratch);
+}
+template <class T>
+const Tensor<T>& or_zeros(const Tensor<T>& g, std::initializer_list<std::size_t> shape, Tensor<T>& scratch) {
+  return or_zeros_of(g, shape, scratch);
+}
+/// or_zeros with the shape of `like`.
+template <class T>
+const Tensor<T>& or_zeros_like(const Tensor<T>& g, const Tensor<T>& like, Tensor<T>& scratch) {
+  return or_zeros_of(g, like.shape(), scratch);
 }
 
 }  // namespace freemo::model::detail

@@ -106,32 +106,58 @@ struct ValidationReport {
 
 namespace train_detail {
 
+/// Makes `t` empty (the convention for "none"), allocating only when it held values.
+template <class T>
+void make_empty(Tensor<T>& t) {
+  if (t.dimension() != 0 && t.size() != 0) t = Tensor<T>();
+}
+
+/// Gives `out` the shape of `like` with `rows` rows, allocating only when the element count changes.
+template <class T>
+void ensure_rows_like(Tensor<T>& out, const Tensor<T>& like, std::size_t rows) {
+  bool same = out.dimension() == like.dimension() && out.shape()[0] == rows;
+  for (std::size_t i = 1; same && i < like.dimension(); ++i) same = out.shape()[i] == like.shape()[i];
+  if (same) return;
+  Shape s = shape_of(like);
+  s[0] = rows;
+  out.resize(s);
+}
+
+/// out = rows [a, b) of a tensor's first axis (an empty tensor gives an empty one); out's storage is reused.
+template <class T>
+void rows_into(const Tensor<T>& x, std::size_t a, std::size_t b, Tensor<T>& out) {
+  if (x.dimension() == 0 || x.size() == 0) return make_empty(out);
+  const std::size_t per = x.size() / x.shape()[0];
+  ensure_rows_like(out, x, b - a);
+  std::copy(x.data() + a * per, x.data() + b * per, out.data());
+}
+
 /// Rows [a, b) of a tensor's first axis (an empty tensor stays empty).
 template <class T>
 Tensor<T> rows(const Tensor<T>& x, std::size_t a, std::size_t b) {
-  if (x.dimension() == 0 || x.size() == 0) return Tensor<T>();
-  Shape s = shape_of(x);
-  const std::size_t per = x.size() / s[0];
-  s[0] = b - a;
-  Tensor<T> out = Tensor<T>::from_shape(s);
-  std::copy(x.data() + a * per, x.data() + b * per, out.data());
+  Tensor<T> out;
+  rows_into(x, a, b, out);
   return out;
 }
 
-/// The concatenation along the first axis of parts[i].*member.
-/// The concatenation along the first axis of parts[i].*member, i < count.
+/// out = the concatenation along the first axis of parts[i].*member, i < count (out's storage reused).
 template <class T, class Part, class Member>
-Tensor<T> concat(const std::vector<Part>& parts, Member member, std::size_t count) {
+void concat_into(const std::vector<Part>& parts, Member member, std::size_t count, Tensor<T>& out) {
   const Tensor<T>& first = parts[0].*member;
-  if (first.dimension() == 0 || first.size() == 0) return Tensor<T>();
-  Shape s = shape_of(first);
+  if (first.dimension() == 0 || first.size() == 0) return make_empty(out);
   std::size_t n = 0;
   for (std::size_t i = 0; i < count; ++i) n += (parts[i].*member).shape()[0];
-  s[0] = n;
-  Tensor<T> out = Tensor<T>::from_shape(s);
+  ensure_rows_like(out, first, n);
   T* dst = out.data();
   for (std::size_t i = 0; i < count; ++i)
     dst = std::copy((parts[i].*member).data(), (parts[i].*member).data() + (parts[i].*member).size(), dst);
+}
+
+/// The concatenation along the first axis of parts[i].*member, i < count.
+template <class T, class Part, class Member>
+Tensor<T> concat(const std::vector<Part>& parts, Member member, std::size_t count) {
+  Tensor<T> out;
+  concat_into<T>(parts, member, count, out);
   return out;
 }
 
@@ -158,9 +184,11 @@ inline LossTerms mean_terms(const std::vector<LossTerms>& v) {
   return m;
 }
 
+/// Whether the total and every term of `mode` (those LossTerms::list names) are finite.
 inline bool finite_terms(const LossTerms& t, Mode mode) {
-  bool ok = std::isfinite(t.total);
-  for (const NamedTerm& n : t.list(mode)) ok = ok && std::isfinite(n.value);
+  bool ok = std::isfinite(t.total) && std::isfinite(t.rec) && std::isfinite(t.vae) && std::isfinite(t.reg) &&
+            std::isfinite(t.velocity) && (mode == Mode::trans || std::isfinite(t.rhythm));
+  for (const NamedTerm& n : t.extra) ok = ok && std::isfinite(n.value);
   return ok;
 }
 
@@ -370,6 +398,9 @@ class Trainer {
     std::vector<Window<T>> in;
     std::vector<AlignedVector<T>> grads;
     std::vector<LossGradients<T>> g;
+    LossGradients<T> whole_g;     ///< the loss's output gradients over the whole batch
+    LossWorkspace<T> loss_ws;     ///< the loss's temporaries
+    Outputs<T> all;               ///< the shards' outputs over the whole batch (several shards)
     AlignedVector<T> loss_grads;  ///< the loss's own parameter gradients (a prior with parameters: its slice); else empty
     AlignedVector<T> running;     ///< the running statistics as this mode's first shard updates them
     bool used = false;            ///< the last backward filled the gradient buffers of shards [lo, hi)
@@ -400,11 +431,13 @@ class Trainer {
     whole.confidence = batch.conf;
     whole.history_confidence = batch.pre_conf;
     whole.audio = batch.audio;
-    whole.noise = Tensor<T>();
     whole.latent = opt_.latent;
     if (mode == Mode::trans && opt_.latent) {
       Rng rng(train_detail::derive(opt_.seed, k, 0x4e4f4953ULL /* "NOIS" */));
-      whole.noise = nn::standard_normal<T>({B, Net::latent_dim}, rng);
+      ensure_shape(whole.noise, {B, Net::latent_dim});
+      nn::fill_standard_normal(whole.noise, rng);
+    } else {
+      train_detail::make_empty(whole.noise);
     }
     if (m.ws.size() < S) m.ws.resize(S), m.out.resize(S), m.in.resize(S), m.grads.resize(S), m.g.resize(S);
     for (std::size_t s = m.lo; s < m.hi; ++s) {
@@ -414,12 +447,12 @@ class Trainer {
         continue;
       }
       const std::size_t a = m.first(s), b = m.first(s + 1);
-      w.history = train_detail::rows(whole.history, a, b);
-      w.future = train_detail::rows(whole.future, a, b);
-      w.confidence = train_detail::rows(whole.confidence, a, b);
-      w.history_confidence = train_detail::rows(whole.history_confidence, a, b);
-      w.audio = train_detail::rows(whole.audio, a, b);
-      w.noise = train_detail::rows(whole.noise, a, b);
+      train_detail::rows_into(whole.history, a, b, w.history);
+      train_detail::rows_into(whole.future, a, b, w.future);
+      train_detail::rows_into(whole.confidence, a, b, w.confidence);
+      train_detail::rows_into(whole.history_confidence, a, b, w.history_confidence);
+      train_detail::rows_into(whole.audio, a, b, w.audio);
+      train_detail::rows_into(whole.noise, a, b, w.noise);
       w.latent = whole.latent;
     }
   }
@@ -461,7 +494,7 @@ class Trainer {
     for (std::size_t mi = 0; mi < 2; ++mi) {
       ModeState& m = mode_[mi];
       const Mode mode = mi == 0 ? Mode::trans : Mode::zero;
-      LossGradients<T> g;
+      LossGradients<T>& g = m.whole_g;
       // A prior with parameters adds their gradients from the loss (once per mode's whole batch) here.
       T* loss_grads = nullptr;
       if constexpr (Net::prior_has_parameters) {
@@ -473,33 +506,25 @@ class Trainer {
         }
       }
       if (m.shards == 1) {
-        L[mi] = net.loss(wts, mode, m.whole, m.out[0], opt_.loss, loss_step, backward ? &g : nullptr, loss_grads);
+        L[mi] = net.loss(wts, mode, m.whole, m.out[0], opt_.loss, loss_step, backward ? &g : nullptr, loss_grads,
+                         &m.loss_ws);
       } else {
-        Outputs<T> all;
-        all.prediction = whole_batch(m, &Outputs<T>::prediction, spread);
-        all.rhythm = whole_batch(m, &Outputs<T>::rhythm, spread);
-        all.mu = whole_batch(m, &Outputs<T>::mu, spread);
-        all.logvar = whole_batch(m, &Outputs<T>::logvar, spread);
-        all.z = whole_batch(m, &Outputs<T>::z, spread);
-        all.recon_history = whole_batch(m, &Outputs<T>::recon_history, spread);
-        all.recon_future = whole_batch(m, &Outputs<T>::recon_future, spread);
-        L[mi] = net.loss(wts, mode, m.whole, all, opt_.loss, loss_step, backward ? &g : nullptr, loss_grads);
+        Outputs<T>& all = m.all;
+        for (auto member : {&Outputs<T>::prediction, &Outputs<T>::rhythm, &Outputs<T>::mu, &Outputs<T>::logvar,
+                            &Outputs<T>::z, &Outputs<T>::recon_history, &Outputs<T>::recon_future})
+          whole_batch(m, member, spread, all.*member);
+        L[mi] = net.loss(wts, mode, m.whole, all, opt_.loss, loss_step, backward ? &g : nullptr, loss_grads,
+                         &m.loss_ws);
       }
       finite = finite && train_detail::finite_terms(L[mi], mode);
       if (!backward) continue;
-      if (m.shards == 1) {
-        m.g[0] = std::move(g);
-        continue;
-      }
+      if (m.shards == 1) continue;  // the backward reads whole_g
       for (std::size_t s = m.lo; s < m.hi; ++s) {
         const std::size_t a = m.first(s), b = m.first(s + 1);
-        m.g[s].prediction = train_detail::rows(g.prediction, a, b);
-        m.g[s].rhythm = train_detail::rows(g.rhythm, a, b);
-        m.g[s].mu = train_detail::rows(g.mu, a, b);
-        m.g[s].logvar = train_detail::rows(g.logvar, a, b);
-        m.g[s].z = train_detail::rows(g.z, a, b);
-        m.g[s].recon_history = train_detail::rows(g.recon_history, a, b);
-        m.g[s].recon_future = train_detail::rows(g.recon_future, a, b);
+        for (auto member : {&LossGradients<T>::prediction, &LossGradients<T>::rhythm, &LossGradients<T>::mu,
+                            &LossGradients<T>::logvar, &LossGradients<T>::z, &LossGradients<T>::recon_history,
+                            &LossGradients<T>::recon_future})
+          train_detail::rows_into(g.*member, a, b, m.g[s].*member);
       }
     }
     if (backward && finite) {
@@ -508,7 +533,8 @@ class Trainer {
         ModeState& m = mode_[mi];
         AlignedVector<T>& buf = m.grads[s];
         buf.assign(Net::parameter_count, T(0));
-        net.backward_pass(wts, mi == 0 ? Mode::trans : Mode::zero, m.in[s], m.out[s], m.g[s], buf.data(), m.ws[s]);
+        const LossGradients<T>& g = m.shards == 1 ? m.whole_g : m.g[s];
+        net.backward_pass(wts, mi == 0 ? Mode::trans : Mode::zero, m.in[s], m.out[s], g, buf.data(), m.ws[s]);
       });
       mode_[0].used = mode_[1].used = true;
     }
@@ -516,15 +542,13 @@ class Trainer {
   }
 
   /// One member of a mode's outputs over the whole batch: this process's shards' rows, and with several ranks the
-  /// other ranks' rows gathered from them (every rank then holds the same whole-batch outputs).
-  Tensor<T> whole_batch(ModeState& m, Tensor<T> Outputs<T>::*member, bool spread) {
+  /// other ranks' rows gathered from them (every rank then holds the same whole-batch outputs), into `all`.
+  void whole_batch(ModeState& m, Tensor<T> Outputs<T>::*member, bool spread, Tensor<T>& all) {
     const Tensor<T>& mine = m.out[m.lo].*member;
-    if (mine.dimension() == 0 || mine.size() == 0) return Tensor<T>();  // a member this mode does not fill
-    if (!spread) return train_detail::concat<T>(m.out, member, m.shards);
-    Shape s = shape_of(mine);
-    const std::size_t per_row = mine.size() / s[0];
-    s[0] = m.batch;
-    Tensor<T> all = Tensor<T>::from_shape(s);
+    if (mine.dimension() == 0 || mine.size() == 0) return train_detail::make_empty(all);  // a member not filled
+    if (!spread) return train_detail::concat_into<T>(m.out, member, m.shards, all);
+    const std::size_t per_row = mine.size() / mine.shape()[0];
+    train_detail::ensure_rows_like(all, mine, m.batch);
     T* dst = all.data() + m.first(m.lo) * per_row;
     for (std::size_t i = m.lo; i < m.hi; ++i) {
       const Tensor<T>& part = m.out[i].*member;
@@ -533,11 +557,11 @@ class Trainer {
       dst = std::copy(part.data(), part.data() + part.size(), dst);
     }
     const std::size_t N = reducer_.ranks();
-    std::vector<std::size_t> offsets(N + 1);
+    std::vector<std::size_t>& offsets = gather_offsets_;
+    offsets.resize(N + 1);
     for (std::size_t r = 0; r <= N; ++r)
       offsets[r] = (r == N ? m.batch : m.first(shards_of_rank(m.shards, r, N).first)) * per_row;
     reducer_.all_gather(std::span<T>(all.data(), all.size()), std::span<const std::size_t>(offsets));
-    return all;
   }
 
   /// The step's running statistics: start + (c = 1 update - start) + (c = 0 update - start), in that order.
@@ -586,6 +610,7 @@ class Trainer {
   Reducer reducer_;
   std::vector<std::size_t> owner_;     ///< sum_gradients: the rank of each gradient term
   std::vector<const T*> local_terms_;  ///< sum_gradients: this process's terms, in order
+  std::vector<std::size_t> gather_offsets_;  ///< whole_batch: where each rank's rows start
   std::uint64_t step_ = 0;
   std::size_t steps_per_epoch_ = 0;
   std::optional<motion::EpochPlan> plan_;

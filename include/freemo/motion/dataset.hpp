@@ -659,10 +659,14 @@ class Dataset {
         for (std::size_t f = 0; f < t; ++f) rt[f] = cur[f] - mean;
       }
       // Audio: the features of M_i's motion frames [s + T, s + 2T) (audio/align.hpp), padded past the end.
-      const Tensor<T> chunk =
-          audio::features_for_motion_frames(clip.features, s + t, s + 2 * t, rows_per_frame_, opt_.pad);
-      for (std::size_t row = 0; row < a; ++row)
-        for (std::size_t q = 0; q < c; ++q) batch.audio(k, q, row) = chunk(row, q);
+      // (Written in place, transposed to (C, rows): a step's batches allocate nothing once sized.)
+      T* audio = batch.audio.data() + k * c * a;
+      audio::visit_features_for_motion_frames(clip.features, s + t, s + 2 * t, rows_per_frame_, opt_.pad,
+                                              [&](std::size_t row, const T* src) {
+                                                if (row >= a) return;
+                                                for (std::size_t q = 0; q < c; ++q)
+                                                  audio[q * a + row] = src ? src[q] : T(0);
+                                              });
     }
   }
 

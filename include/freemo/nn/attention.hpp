@@ -64,8 +64,11 @@ struct MultiheadAttention {
     std::size_t length = 0, batch = 0;  ///< L and B of the forward that filled the workspace
   };
 
-  static std::string type_name() {
-    return "MultiheadAttention<" + std::to_string(E) + "," + std::to_string(Heads) + ">";
+  static const std::string& type_name() {
+    static const std::string name = [] {
+      return "MultiheadAttention<" + std::to_string(E) + "," + std::to_string(Heads) + ">";
+    }();
+    return name;
   }
 
   void describe(ParameterTable& table, const Scope& scope) const {

@@ -47,14 +47,17 @@ struct Conv1d {
   /// Output length for an input of `length` (which must satisfy length + 2 Padding >= K).
   static constexpr std::size_t output_length(std::size_t length) { return (length + 2 * Padding - K) / Stride + 1; }
 
-  static std::string type_name() {
-    const bool reflect = Mode == PadMode::reflect;
-    std::string s = "Conv1d<" + std::to_string(In) + "," + std::to_string(Out) + "," + std::to_string(K);
-    if (Stride != 1 || Padding != 0 || reflect) s += "," + std::to_string(Stride);
-    if (Padding != 0 || reflect) s += "," + std::to_string(Padding);
-    if (reflect) s += std::string(",") + detail::pad_mode_name(Mode);
-    if (!Bias) s += ",nobias";
-    return s + ">";
+  static const std::string& type_name() {
+    static const std::string name = [] {
+      const bool reflect = Mode == PadMode::reflect;
+      std::string s = "Conv1d<" + std::to_string(In) + "," + std::to_string(Out) + "," + std::to_string(K);
+      if (Stride != 1 || Padding != 0 || reflect) s += "," + std::to_string(Stride);
+      if (Padding != 0 || reflect) s += "," + std::to_string(Padding);
+      if (reflect) s += std::string(",") + detail::pad_mode_name(Mode);
+      if (!Bias) s += ",nobias";
+      return s + ">";
+    }();
+    return name;
   }
 
   void describe(ParameterTable& table, const Scope& scope) const {

@@ -23,8 +23,11 @@ struct Linear {
   static constexpr std::size_t bias_offset = In * Out;
   static constexpr std::size_t parameter_count = In * Out + (Bias ? Out : 0);
 
-  static std::string type_name() {
-    return "Linear<" + std::to_string(In) + "," + std::to_string(Out) + (Bias ? "" : ",nobias") + ">";
+  static const std::string& type_name() {
+    static const std::string name = [] {
+      return "Linear<" + std::to_string(In) + "," + std::to_string(Out) + (Bias ? "" : ",nobias") + ">";
+    }();
+    return name;
   }
 
   void describe(ParameterTable& table, const Scope& scope) const {
@@ -51,7 +54,7 @@ struct Linear {
 
   void backward(Weights<T> w, T* grads, const Tensor<T>& x, const Tensor<T>&, const Tensor<T>& gy, Tensor<T>* gx,
                 NoWorkspace&) const {
-    require_last_dim("Linear<" + std::to_string(In) + "," + std::to_string(Out) + ">", "output gradient", gy, Out);
+    require_last_dim(type_name(), "output gradient", gy, Out);
     auto X = as_matrix(x);
     auto GY = as_matrix(gy);
     auto GW = matrix_at(grads + weight_offset, Out, In);

@@ -69,6 +69,14 @@ std::size_t latent_rows(const char* who, const Tensor<T>& mu, const Tensor<T>& l
   const std::size_t d = mu.shape().back();
   return d ? mu.size() / d : 0;
 }
+
+/// One row's KL divergence to N(0, I): -0.5 * sum_j (1 + logvar_j - mu_j^2 - exp(logvar_j)), summed in double.
+template <class T>
+T kl_row(const T* m, const T* lv, std::size_t d) {
+  double s = 0.0;
+  for (std::size_t j = 0; j < d; ++j) s += static_cast<double>(T(1) + lv[j] - m[j] * m[j] - std::exp(lv[j]));
+  return static_cast<T>(-0.5 * s);
+}
 }  // namespace detail
 
 /// Mean squared error over all elements, or, with `mask` (same shape; selected where mask != 0), over the selected
@@ -95,15 +103,19 @@ Tensor<T> kl_standard_normal_rows(const Tensor<T>& mu, const Tensor<T>& logvar) 
   const std::size_t rows = detail::latent_rows("kl_standard_normal_rows", mu, logvar);
   const std::size_t d = rows ? mu.size() / rows : 0;
   Tensor<T> kl = Tensor<T>::from_shape({rows});
-  const T* m = mu.data();
-  const T* lv = logvar.data();
-  for (std::size_t r = 0; r < rows; ++r) {
-    double s = 0.0;
-    for (std::size_t j = r * d; j < (r + 1) * d; ++j)
-      s += static_cast<double>(T(1) + lv[j] - m[j] * m[j] - std::exp(lv[j]));
-    kl.data()[r] = static_cast<T>(-0.5 * s);
-  }
+  for (std::size_t r = 0; r < rows; ++r) kl.data()[r] = detail::kl_row(mu.data() + r * d, logvar.data() + r * d, d);
   return kl;
+}
+
+/// Whether some row's KL divergence to N(0, I) (as kl_standard_normal_rows computes it) exceeds `tolerance`,
+/// without forming the rows.
+template <class T>
+bool some_kl_row_exceeds(const Tensor<T>& mu, const Tensor<T>& logvar, double tolerance) {
+  const std::size_t rows = detail::latent_rows("kl_standard_normal_rows", mu, logvar);
+  const std::size_t d = rows ? mu.size() / rows : 0;
+  for (std::size_t r = 0; r < rows; ++r)
+    if (static_cast<double>(detail::kl_row(mu.data() + r * d, logvar.data() + r * d, d)) > tolerance) return true;
+  return false;
 }
 
 /// Mean over rows of the per-row KL divergence to N(0, I) (official KLLoss). Gradients (written, nullptr to skip):

@@ -54,9 +54,12 @@ struct ReflectionPad1d {
   static constexpr std::size_t left = Left;
   static constexpr std::size_t right = Right;
 
-  static std::string type_name() {
-    return "ReflectionPad1d<" + std::to_string(Left) + (Left == Right ? std::string() : "," + std::to_string(Right)) +
-           ">";
+  static const std::string& type_name() {
+    static const std::string name = [] {
+      return "ReflectionPad1d<" + std::to_string(Left) + (Left == Right ? std::string() : "," + std::to_string(Right)) +
+             ">";
+    }();
+    return name;
   }
 
   void forward(const Context&, Weights<T>, const Tensor<T>& x, Tensor<T>& y, NoWorkspace&) const {

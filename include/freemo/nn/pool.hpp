@@ -25,11 +25,14 @@ struct AvgPool1d {
 
   static constexpr std::size_t output_length(std::size_t length) { return (length + 2 * Padding - K) / Stride + 1; }
 
-  static std::string type_name() {
-    std::string s = "AvgPool1d<" + std::to_string(K);
-    if (Stride != K || Padding != 0) s += "," + std::to_string(Stride);
-    if (Padding != 0) s += "," + std::to_string(Padding);
-    return s + ">";
+  static const std::string& type_name() {
+    static const std::string name = [] {
+      std::string s = "AvgPool1d<" + std::to_string(K);
+      if (Stride != K || Padding != 0) s += "," + std::to_string(Stride);
+      if (Padding != 0) s += "," + std::to_string(Padding);
+      return s + ">";
+    }();
+    return name;
   }
 
   void forward(const Context&, Weights<T>, const Tensor<T>& x, Tensor<T>& y, NoWorkspace&) const {

@@ -3,10 +3,17 @@
 // for row-major Eigen matrices or blocks of them (a unit inner stride). In fp32, or for a double model, it is exactly
 // the Eigen expression `C.noalias() (+)= A * B` with the transposes, so results are what they were before the
 // precision existed; in bf16 the operands are rounded to bfloat16 and the sums kept in float (bf16_gemm.hpp).
+//
+// Eigen's own `C.noalias() = A * B` takes its GEMM packing buffers from the heap on every call past its 128 KB stack
+// limit (gemm_blocking_space, Eigen/src/Core/products/GeneralMatrixMatrix.h). The products here run the same
+// general_matrix_matrix_product with the same blocking sizes, but in packing buffers each thread keeps between
+// calls (ThreadGemmBuffers), so a layer's steady state allocates nothing; the result is Eigen's, bit for bit.
 #pragma once
 
+#include <Eigen/Core>
 #include <cstddef>
 #include <type_traits>
+#include <vector>
 
 #include "freemo/nn/bf16_gemm.hpp"
 #include "freemo/nn/packed_gemm.hpp"
@@ -27,6 +34,60 @@ bool bf16_products() {
 
 using bf16::WeightOperand;
 
+/// The GEMM packing buffers of the calling thread: grown to the largest product it has run, then reused.
+template <class T>
+struct ThreadGemmBuffers {
+  std::vector<T, Eigen::aligned_allocator<T>> lhs, rhs;
+
+  static ThreadGemmBuffers& get() {
+    thread_local ThreadGemmBuffers buffers;
+    return buffers;
+  }
+};
+
+/// Eigen's level-3 blocking (the sizes gemm_blocking_space computes for one thread) over the thread's buffers.
+template <class T>
+class ReusedGemmBlocking : public Eigen::internal::level3_blocking<T, T> {
+ public:
+  ReusedGemmBlocking(Eigen::Index rows, Eigen::Index cols, Eigen::Index depth) {
+    // a row-major result is computed as its column-major transpose: Eigen swaps the roles of rows and cols
+    this->m_mc = cols;
+    this->m_nc = rows;
+    this->m_kc = depth;
+    Eigen::internal::computeProductBlockingSizes<T, T, 1>(this->m_kc, this->m_mc, this->m_nc, Eigen::Index(1));
+    auto& buffers = ThreadGemmBuffers<T>::get();
+    const auto grow = [](auto& v, Eigen::Index n) {
+      if (v.size() < static_cast<std::size_t>(n)) v.resize(static_cast<std::size_t>(n));
+    };
+    grow(buffers.lhs, this->m_mc * this->m_kc);
+    grow(buffers.rhs, this->m_kc * this->m_nc);
+    this->m_blockA = buffers.lhs.data();
+    this->m_blockB = buffers.rhs.data();
+  }
+};
+
+/// Whether Eigen runs `C (+)= A * B` of these sizes as a blocked GEMM (GeneralMatrixMatrix.h's generic_product_impl:
+/// not the coefficient-based product of tiny sizes, not a matrix-vector product).
+inline bool eigen_runs_gemm(Eigen::Index rows, Eigen::Index cols, Eigen::Index depth) {
+  return rows > 1 && cols > 1 && depth > 0 && depth + rows + cols >= EIGEN_GEMM_TO_COEFFBASED_THRESHOLD;
+}
+
+/// C (+)= op(A) op(B) through Eigen's GEMM in the thread's buffers, for row-major C, A and B with unit inner stride.
+template <Op OpA, Op OpB, class CM, class AM, class BM>
+void reused_buffer_gemm(CM& C, const AM& A, const BM& B, bool accumulate) {
+  using T = typename std::remove_cvref_t<CM>::Scalar;
+  constexpr int lhs_order = OpA == Op::none ? Eigen::RowMajor : Eigen::ColMajor;
+  constexpr int rhs_order = OpB == Op::none ? Eigen::RowMajor : Eigen::ColMajor;
+  const Eigen::Index rows = C.rows(), cols = C.cols(), depth = OpA == Op::none ? A.cols() : A.rows();
+  if (!accumulate) C.setZero();
+  ReusedGemmBlocking<T> blocking(rows, cols, depth);
+  Eigen::internal::general_matrix_matrix_product<Eigen::Index, T, lhs_order, false, T, rhs_order, false,
+                                                 Eigen::RowMajor, 1>::run(rows, cols, depth, A.data(),
+                                                                          A.outerStride(), B.data(), B.outerStride(),
+                                                                          C.data(), 1, C.outerStride(), T(1),
+                                                                          blocking);
+}
+
 /// C (+)= op(A) op(B); `accumulate` adds to C, else C is overwritten. C must not alias A or B. `weight` names the
 /// operand that is the layer's weight (in bf16, a Generator's weight cache converts it once for all calls).
 template <Op OpA, Op OpB, class CM, class AM, class BM>
@@ -43,6 +104,11 @@ void product(CM&& C, const AM& A, const BM& B, bool accumulate,
       return;
     }
   }
+  static_assert(std::remove_cvref_t<CM>::IsRowMajor && AM::IsRowMajor && BM::IsRowMajor,
+                "product: C, A and B are row-major matrices or blocks of them");
+  if (eigen_runs_gemm(C.rows(), C.cols(), OpA == Op::none ? A.cols() : A.rows()) && C.innerStride() == 1 &&
+      A.innerStride() == 1 && B.innerStride() == 1)
+    return reused_buffer_gemm<OpA, OpB>(C, A, B, accumulate);
   const auto run = [&](const auto& a, const auto& b) {
     if (accumulate)
       C.noalias() += a * b;

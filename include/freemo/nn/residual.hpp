@@ -33,8 +33,11 @@ struct Residual {
   Body body{};
   Shortcut shortcut{};
 
-  static std::string type_name() {
-    return "Residual<" + layer_type_name<Body>() + "," + layer_type_name<Shortcut>() + ">";
+  static const std::string& type_name() {
+    static const std::string name = [] {
+      return "Residual<" + layer_type_name<Body>() + "," + layer_type_name<Shortcut>() + ">";
+    }();
+    return name;
   }
 
   void describe(ParameterTable& table, const Scope& scope) const {

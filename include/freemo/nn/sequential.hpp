@@ -47,11 +47,14 @@ struct Sequential {
   template <std::size_t I>
   const auto& get() const { return std::get<I>(layers); }
 
-  static std::string type_name() {
-    std::string s = "Sequential<";
-    std::size_t i = 0;
-    ((s += (i++ ? "," : "") + layer_type_name<Ls>()), ...);
-    return s + ">";
+  static const std::string& type_name() {
+    static const std::string name = [] {
+      std::string s = "Sequential<";
+      std::size_t i = 0;
+      ((s += (i++ ? "," : "") + layer_type_name<Ls>()), ...);
+      return s + ">";
+    }();
+    return name;
   }
 
   void describe(ParameterTable& table, const Scope& scope) const {

@@ -63,9 +63,12 @@ struct TransformerEncoderLayer {
     Tensor<T> g_s2, g_s1, g_ff_in, g_sa_in, g_x, g_attn_out, g_hidden, g_hidden_relu, g_hidden_drop, g_ff_lin;
   };
 
-  static std::string type_name() {
-    return "TransformerEncoderLayer<" + std::to_string(E) + "," + std::to_string(Heads) + "," + std::to_string(FF) +
-           ">";
+  static const std::string& type_name() {
+    static const std::string name = [] {
+      return "TransformerEncoderLayer<" + std::to_string(E) + "," + std::to_string(Heads) + "," + std::to_string(FF) +
+             ">";
+    }();
+    return name;
   }
 
   void describe(ParameterTable& table, const Scope& scope) const {

@@ -33,8 +33,11 @@ struct Upsample1d {
 
   static constexpr std::size_t output_length(std::size_t length) { return Factor ? length * Factor : Size; }
 
-  static std::string type_name() {
-    return "Upsample1d<" + std::to_string(Factor) + (Size ? "," + std::to_string(Size) : std::string()) + ">";
+  static const std::string& type_name() {
+    static const std::string name = [] {
+      return "Upsample1d<" + std::to_string(Factor) + (Size ? "," + std::to_string(Size) : std::string()) + ">";
+    }();
+    return name;
   }
 
   /// The input index that output position `dst` copies, for an input of `length` elements.
