@@ -155,6 +155,17 @@ TEST_CASE("streaming generation equals offline, bit for bit, for any push sizes"
                                   offline.data() + (b * 100 + s * 25) * 108);
     CHECK(same);
     CHECK_THROWS_AS(sg.finish(), value_error);
+    // the callback overloads hand over the same chunks, one call each
+    StreamingGenerator<TinyFreeMo> cb(f.model.net(), f.model.weights(), f.stats, f.mfcc, codes, f.initial, o);
+    std::vector<Tensor<float>> handed;
+    const auto keep = [&](const Tensor<float>& c) { handed.push_back(c); };
+    std::size_t made = 0;
+    for (std::size_t i = 0; i < f.samples.size(); i += push)
+      made += cb.push(std::span<const float>(f.samples.data() + i, std::min(push, f.samples.size() - i)), keep);
+    made += cb.finish(keep);
+    CHECK(made == 4);
+    REQUIRE(handed.size() == 4);
+    for (std::size_t s = 0; s < 4; ++s) CHECK(handed[s] == chunks[s]);
   }
 }
 

@@ -1,7 +1,8 @@
 // The steady state of generation and training allocates nothing on the heap: after a first call has sized the
 // workspaces (two for a training step, whose output gradients alternate between two sets of buffers), each further
 // generation chunk (model::Generator::next(audio, code, out)), each objective with its backward, clip and Adam step,
-// and each model::Trainer step (one or two shards, one or two threads) makes no allocation at all: not through
+// each model::Trainer step (one or two shards, one or two threads), and each push of audio to a
+// model::StreamingGenerator that hands its chunks to a callback makes no allocation at all: not through
 // operator new, and not through malloc (Eigen's own GEMM packing buffers would come from there). Counted by replacing
 // the C allocator of this program (glibc's malloc family, forwarded to glibc's own), or, under AddressSanitizer, by
 // its allocation hooks; a program of its own, in no test group.
@@ -12,6 +13,8 @@
 #include <cmath>
 #include <cstdlib>
 #include <memory>
+#include <span>
+#include <utility>
 #include <vector>
 
 #include "freemo/audio/align.hpp"
@@ -235,6 +238,50 @@ std::vector<long> trainer_step_allocations(std::size_t batch, nn::Precision prec
   return counts;
 }
 
+/// Allocations of each push of 0.25 s of audio to a StreamingGenerator (chunks handed to a callback) once four
+/// chunks have been made, and the number of chunks those pushes made.
+template <class Net>
+std::pair<std::vector<long>, std::size_t> streaming_allocations(std::size_t batch) {
+  auto params = std::make_unique<model::Parameters<Net>>(Net{}, 3);
+  motion::NormStats<float> stats;
+  stats.mean = Tensor<float>::from_shape({Net::pose_dim});
+  stats.mean.fill(0.1f);
+  stats.stddev = Tensor<float>::from_shape({Net::pose_dim});
+  stats.stddev.fill(2.0f);
+  Tensor<float> initial = Tensor<float>::from_shape({25, Net::pose_dim});
+  initial.fill(0.3f);
+  model::GenerateOptions options;
+  options.samples = batch;
+  options.seed = 5;
+  const audio::Mfcc<float> mfcc{features_of<Net>()};
+  std::vector<int> codes(12);
+  for (std::size_t i = 0; i < codes.size(); ++i) codes[i] = static_cast<int>(i % 3 == 1);
+  model::StreamingGenerator<Net> stream(params->net(), params->weights(), stats, mfcc, codes, initial, options);
+  const std::size_t rate = 16000, piece = rate / 4;
+  std::vector<float> samples(12 * rate);
+  Rng rng(9);
+  for (std::size_t i = 0; i < samples.size(); ++i)
+    samples[i] = 0.3f * static_cast<float>(std::sin(0.03 * static_cast<double>(i)) + 0.2 * rng.normal());
+  std::vector<long> counts;
+  std::size_t chunks = 0, counted_chunks = 0;
+  double sum = 0;
+  for (std::size_t at = 0; at + piece <= samples.size(); at += piece) {
+    const bool counting = chunks >= 4;
+    const long before = allocations.load();
+    const std::size_t made =
+        stream.push(std::span<const float>(samples.data() + at, piece), [&](const Tensor<float>& chunk) {
+          sum += static_cast<double>(chunk.data()[0]);
+        });
+    chunks += made;
+    if (counting) {
+      counts.push_back(allocations.load() - before);
+      counted_chunks += made;
+    }
+  }
+  CHECK(std::isfinite(sum));
+  return {counts, counted_chunks};
+}
+
 std::vector<nn::Precision> precisions() {
   if (nn::bf16_supported()) return {nn::Precision::fp32, nn::Precision::bf16};
   MESSAGE("this CPU has no AVX512_BF16: bf16 is the fallback's error, and only fp32 is counted");
@@ -296,4 +343,13 @@ TEST_CASE("a Trainer step allocates nothing once sized: one or two shards, one o
     CHECK(trainer_step_allocations<Net>(16, p, 2, 2, false, 3) == std::vector<long>(3, 0));
   }
   CHECK(trainer_step_allocations<Net>(4, nn::Precision::fp32, 1, 1, true, 3) == std::vector<long>(3, 0));
+}
+
+TEST_CASE("streaming generation allocates nothing once its buffers are sized: chunks to a callback") {
+  for (std::size_t batch : {std::size_t{1}, std::size_t{8}}) {
+    CAPTURE(batch);
+    const auto [counts, chunks] = streaming_allocations<model::SmallFreeMo<float>>(batch);
+    CHECK(chunks >= 6);  // the pushes counted made chunks, not only buffered audio
+    CHECK(counts == std::vector<long>(counts.size(), 0));
+  }
 }

@@ -15,6 +15,7 @@
 #pragma once
 
 #include <algorithm>
+#include <concepts>
 #include <cstddef>
 #include <cstdint>
 #include <limits>
@@ -115,9 +116,9 @@ Tensor<T> initial_chunk(const Tensor<T>& initial, const motion::NormStats<T>& st
 /// The audio input of chunk s: rows [s A, (s + 1) A) of `rows` (have x C, time-major; the row index of rows[0]
 /// is `first`), zeros past `have` (past the end of the signal), as (B, C, A) for the rhythm generator.
 template <class T>
-Tensor<T> audio_chunk(const T* rows, std::size_t first, std::size_t have, std::size_t C, std::size_t s,
-                      std::size_t A, std::size_t B) {
-  Tensor<T> out = Tensor<T>::from_shape({B, C, A});
+void audio_chunk_into(const T* rows, std::size_t first, std::size_t have, std::size_t C, std::size_t s,
+                      std::size_t A, std::size_t B, Tensor<T>& out) {
+  ensure_shape(out, {B, C, A});
   out.fill(T(0));
   for (std::size_t a = 0; a < A; ++a) {
     const std::size_t r = s * A + a;
@@ -125,6 +126,13 @@ Tensor<T> audio_chunk(const T* rows, std::size_t first, std::size_t have, std::s
     for (std::size_t c = 0; c < C; ++c) out.data()[c * A + a] = rows[(r - first) * C + c];
   }
   for (std::size_t b = 1; b < B; ++b) std::copy(out.data(), out.data() + C * A, out.data() + b * C * A);
+}
+
+template <class T>
+Tensor<T> audio_chunk(const T* rows, std::size_t first, std::size_t have, std::size_t C, std::size_t s,
+                      std::size_t A, std::size_t B) {
+  Tensor<T> out;
+  audio_chunk_into(rows, first, have, C, s, A, B, out);
   return out;
 }
 
@@ -305,41 +313,62 @@ class StreamingGenerator {
 
   /// Feeds samples ([-1, 1], at the features' rate) and returns the chunks they complete, each (samples, T, D).
   std::vector<Tensor<T>> push(std::span<const float> samples) {
+    std::vector<Tensor<T>> out;
+    push(samples, [&](const Tensor<T>& chunk) { out.push_back(chunk); });
+    return out;
+  }
+  /// The same, handing each chunk to on_chunk(const Tensor<T>&) as it is made (the tensor is the generator's own
+  /// and is overwritten by the next chunk): with a detector and a feature stream that allocate nothing once sized
+  /// (FixedCodes and audio::MfccStream), a push allocates nothing once the first chunks have sized the buffers.
+  /// Returns the number of chunks.
+  template <class OnChunk>
+    requires std::invocable<OnChunk&, const Tensor<T>&>
+  std::size_t push(std::span<const float> samples, OnChunk&& on_chunk) {
     if (finished_) throw value_error("StreamingGenerator: push after finish");
     detector_.observe(samples);
     stream_.push(samples, rows_);
-    return emit(false);
+    return emit(false, on_chunk);
   }
   /// End of the speech: the chunks left (up to the detector's limit, else those the features reach), zero-padded past
   /// the signal's end.
   std::vector<Tensor<T>> finish() {
+    std::vector<Tensor<T>> out;
+    finish([&](const Tensor<T>& chunk) { out.push_back(chunk); });
+    return out;
+  }
+  /// The same, handing each chunk to on_chunk as push(samples, on_chunk) does.
+  template <class OnChunk>
+    requires std::invocable<OnChunk&, const Tensor<T>&>
+  std::size_t finish(OnChunk&& on_chunk) {
     if (finished_) throw value_error("StreamingGenerator: finish called twice");
     stream_.flush(rows_);
     finished_ = true;
-    return emit(true);
+    return emit(true, on_chunk);
   }
   [[nodiscard]] std::size_t chunks_done() const { return gen_.chunks_done(); }
   [[nodiscard]] const Detector& detector() const { return detector_; }
 
  private:
-  std::vector<Tensor<T>> emit(bool final) {
-    std::vector<Tensor<T>> out;
+  template <class OnChunk>
+  std::size_t emit(bool final, OnChunk& on_chunk) {
+    std::size_t made = 0;
     const std::size_t A = gen_.options().frames_per_chunk * rows_per_frame_;
     const std::optional<std::size_t> limit = chunk_limit_of(detector_);
     while (!limit || gen_.chunks_done() < *limit) {
       const std::size_t s = gen_.chunks_done(), have = rows_.size() / coeffs_;
       if (!final && first_ + have < (s + 1) * A) break;
       if (final && !limit && first_ + have <= s * A) break;  // no feature row left for another chunk
-      const Tensor<T> audio =
-          generate_detail::audio_chunk(rows_.data(), first_, have, coeffs_, s, A, gen_.options().samples);
-      const int code = detector_.decide(s, std::span<const T>(audio.data(), coeffs_ * A), coeffs_);
-      out.push_back(gen_.next(audio, code));
+      generate_detail::audio_chunk_into(rows_.data(), first_, have, coeffs_, s, A, gen_.options().samples, audio_);
+      const int code = detector_.decide(s, std::span<const T>(audio_.data(), coeffs_ * A), coeffs_);
+      gen_.next(audio_, code, chunk_);
+      on_chunk(static_cast<const Tensor<T>&>(chunk_));
+      ++made;
       // Drop the rows of the chunk just made (later chunks start after them).
       const std::size_t drop = std::min(have, (s + 1) * A - first_);
       rows_.erase(rows_.begin(), rows_.begin() + static_cast<std::ptrdiff_t>(drop * coeffs_));
       first_ += drop;
     }
-    return out;
+    return made;
   }
 
   Generator<Net> gen_;
@@ -347,6 +376,7 @@ class StreamingGenerator {
   Detector detector_;
   std::size_t coeffs_, rows_per_frame_;
   std::vector<T> rows_;      ///< feature rows not yet used, from row first_
+  Tensor<T> audio_, chunk_;  ///< the chunk's audio and motion, kept between chunks
   std::size_t first_ = 0;
   bool finished_ = false;
 };
