@@ -27,7 +27,7 @@ endfunction()
 # -DFREEMO_TEST_GROUPS=OFF (e.g. to build and debug one file alone).
 option(FREEMO_TEST_GROUPS "Compile the grouped test files of tests/CMakeLists.txt as one program per group" ON)
 set(FREEMO_TEST_GROUP_NAMES recurrent model parity layers motion audio)
-set(FREEMO_TEST_GROUP_recurrent test_lstm test_gru test_parity_recurrent test_packed_gemm test_bf16)
+set(FREEMO_TEST_GROUP_recurrent test_lstm test_gru test_parity_recurrent test_packed_gemm test_bf16 test_fp32_gemm)
 set(FREEMO_TEST_GROUP_model test_model_gradients test_model_parity test_model_parity_full test_model_checkpoint
                             test_missing_points test_policy_composition test_bf16_model test_bench_flops)
 set(FREEMO_TEST_GROUP_parity test_parity_optim test_parity_conv test_parity_norm test_parity_dense test_parity_loss)

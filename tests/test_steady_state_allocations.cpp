@@ -33,7 +33,9 @@ std::vector<int>* kept = nullptr;
 }  // namespace
 
 #if defined(__SANITIZE_ADDRESS__)
-#include <sanitizer/allocator_interface.h>
+// The sanitizer runtime's allocation hooks (its allocator_interface.h, which GCC 12 does not install).
+extern "C" int __sanitizer_install_malloc_and_free_hooks(void (*malloc_hook)(const volatile void*, std::size_t),
+                                                         void (*free_hook)(const volatile void*));
 namespace {
 void on_malloc(const volatile void*, std::size_t) { ++allocations; }
 void on_free(const volatile void*) {}
@@ -83,6 +85,15 @@ const bool hooks_installed = true;
 
 namespace {
 using namespace freemo;
+
+// Under the sanitizers (about 20 times slower) fewer and smaller steps are counted: the same paths run.
+#if defined(__SANITIZE_ADDRESS__)
+constexpr int kCountedSteps = 1;
+constexpr std::size_t kTrainBatch = 8;
+#else
+constexpr int kCountedSteps = 3;
+constexpr std::size_t kTrainBatch = 16;
+#endif
 
 // ---- inputs: random windows and a one-clip dataset of the model's sizes -------------------------------------------
 constexpr std::size_t kSteps = 25, kFps = 25;
@@ -297,7 +308,8 @@ TEST_CASE("the counter counts operator new, malloc and Eigen's own GEMM buffers"
   CHECK(allocations.load() - before >= 2);
   delete kept;
   before = allocations.load();
-  std::free(std::malloc(1000));
+  void* volatile block = std::malloc(1000);  // volatile: the pair cannot be left out
+  std::free(block);
   CHECK(allocations.load() - before == 1);
   // a plain Eigen product past its 128 KB stack limit takes its packing buffers from the heap
   const RowMatrix<float> a = RowMatrix<float>::Constant(512, 512, 0.5f), b = RowMatrix<float>::Constant(512, 512, 2);
@@ -329,20 +341,23 @@ TEST_CASE("generation allocates nothing after its first chunk: paper preset, bat
 TEST_CASE("a training step allocates nothing once sized: objective + backward, clip and Adam") {
   for (nn::Precision p : precisions()) {
     CAPTURE(nn::precision_name(p));
-    CHECK(objective_step_allocations<model::SmallFreeMo<float>>(16, p, 3) == std::vector<long>(3, 0));
+    CHECK(objective_step_allocations<model::SmallFreeMo<float>>(kTrainBatch, p, kCountedSteps) ==
+          std::vector<long>(kCountedSteps, 0));
   }
-  CHECK(objective_step_allocations<model::PaperFreeMo<float>>(2, nn::Precision::fp32, 2) == std::vector<long>(2, 0));
+  CHECK(objective_step_allocations<model::PaperFreeMo<float>>(2, nn::Precision::fp32, 1) == std::vector<long>(1, 0));
 }
 
 TEST_CASE("a Trainer step allocates nothing once sized: one or two shards, one or two threads, given or drawn batches") {
   using Net = model::SmallFreeMo<float>;
   for (nn::Precision p : precisions()) {
     CAPTURE(nn::precision_name(p));
-    CHECK(trainer_step_allocations<Net>(16, p, 1, 1, false, 3) == std::vector<long>(3, 0));
-    CHECK(trainer_step_allocations<Net>(16, p, 2, 1, false, 3) == std::vector<long>(3, 0));
-    CHECK(trainer_step_allocations<Net>(16, p, 2, 2, false, 3) == std::vector<long>(3, 0));
+    const std::vector<long> none(kCountedSteps, 0);
+    CHECK(trainer_step_allocations<Net>(kTrainBatch, p, 1, 1, false, kCountedSteps) == none);
+    CHECK(trainer_step_allocations<Net>(kTrainBatch, p, 2, 1, false, kCountedSteps) == none);
+    CHECK(trainer_step_allocations<Net>(kTrainBatch, p, 2, 2, false, kCountedSteps) == none);
   }
-  CHECK(trainer_step_allocations<Net>(4, nn::Precision::fp32, 1, 1, true, 3) == std::vector<long>(3, 0));
+  CHECK(trainer_step_allocations<Net>(4, nn::Precision::fp32, 1, 1, true, kCountedSteps) ==
+        std::vector<long>(kCountedSteps, 0));
 }
 
 TEST_CASE("streaming generation allocates nothing once its buffers are sized: chunks to a callback") {

@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "freemo/nn/precision.hpp"
+#include "freemo/nn/products.hpp"
 
 namespace freemo::model::train_detail {
 
@@ -90,7 +91,7 @@ class WorkerPool {
 };
 
 /// Runs f(i) for i in [0, n) on up to `threads` threads (the caller's included); rethrows the first exception. The
-/// workers run in the caller's product precision.
+/// workers run in the caller's product precision and with its choice of fp32 kernel.
 template <class F>
 void parallel_for(std::size_t n, std::size_t threads, F&& f) {
   const std::size_t workers = std::min(threads, n);
@@ -101,10 +102,12 @@ void parallel_for(std::size_t n, std::size_t threads, F&& f) {
   std::exception_ptr failure;
   std::mutex failure_mutex;
   const nn::Precision precision = nn::product_precision();
+  const bool eigen_products = nn::EigenFp32Products::active();
   // Participant k runs tasks k, k + workers, ...: the same thread runs the same tasks at every call, so what each
   // worker keeps between calls (its GEMM buffers) is sized by the first call.
   auto work = [&](std::size_t k) {
     const nn::ProductPrecision same_precision(precision);
+    const nn::EigenFp32Products same_kernel(eigen_products);
     for (std::size_t i = k; i < n; i += workers) {
       try {
         f(i);

@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "freemo/nn/bf16_gemm.hpp"
+#include "freemo/nn/fp32_gemm.hpp"
 #include "freemo/nn/packed_gemm.hpp"
 #include "freemo/nn/precision.hpp"
 
@@ -66,6 +67,14 @@ class ReusedGemmBlocking : public Eigen::internal::level3_blocking<T, T> {
   }
 };
 
+/// Whether float products in fp32 run the kit's AVX-512 kernel (fp32_gemm.hpp): on a CPU with AVX-512F, unless the
+/// calling thread asked for Eigen's (nn::EigenFp32Products).
+inline bool& eigen_products_slot() {
+  thread_local bool eigen = false;
+  return eigen;
+}
+inline bool own_fp32_products() { return f32::fp32_kernel_supported() && !eigen_products_slot(); }
+
 /// Whether Eigen runs `C (+)= A * B` of these sizes as a blocked GEMM (GeneralMatrixMatrix.h's generic_product_impl:
 /// not the coefficient-based product of tiny sizes, not a matrix-vector product).
 inline bool eigen_runs_gemm(Eigen::Index rows, Eigen::Index cols, Eigen::Index depth) {
@@ -103,6 +112,15 @@ void product(CM&& C, const AM& A, const BM& B, bool accumulate,
                  static_cast<std::size_t>(C.outerStride()), accumulate, weight);
       return;
     }
+    if (own_fp32_products() && eigen_runs_gemm(C.rows(), C.cols(), OpA == Op::none ? A.cols() : A.rows()) &&
+        C.innerStride() == 1 && A.innerStride() == 1 && B.innerStride() == 1) {
+      const auto k = static_cast<std::size_t>(OpA == Op::none ? A.cols() : A.rows());
+      f32::gemm(static_cast<std::size_t>(C.rows()), static_cast<std::size_t>(C.cols()), k, A.data(),
+                static_cast<std::size_t>(A.outerStride()), OpA == Op::transpose, B.data(),
+                static_cast<std::size_t>(B.outerStride()), OpB == Op::transpose, C.data(),
+                static_cast<std::size_t>(C.outerStride()), accumulate);
+      return;
+    }
   }
   static_assert(std::remove_cvref_t<CM>::IsRowMajor && AM::IsRowMajor && BM::IsRowMajor,
                 "product: C, A and B are row-major matrices or blocks of them");
@@ -131,29 +149,72 @@ template <class T>
 struct StepWeight {
   PackedWeight<T> fp;
   bf16::Bf16Weight half;
-  bool use_half = false;
+  f32::Fp32Weight single;
+  bool use_half = false, use_single = false;
+
+  /// Batches from which the kit's fp32 kernel takes the per-step products; below (a matrix-vector product, bound by
+  /// reading the weight) Eigen's kernel streams the weight faster.
+  static constexpr Eigen::Index own_kernel_batch = 8;
 
   /// For products out (B, M) += in (B, D) W^T, W (M, D) row-major.
   void pack_rows(const T* w, Eigen::Index m, Eigen::Index d, Eigen::Index batch) {
-    use_half = bf16_products<T>();
-    if constexpr (std::is_same_v<T, float>)
+    choose(batch);
+    if constexpr (std::is_same_v<T, float>) {
       if (use_half) return half.pack_rows(w, static_cast<std::size_t>(m), static_cast<std::size_t>(d));
+      if (use_single) return single.pack_rows(w, static_cast<std::size_t>(m), static_cast<std::size_t>(d));
+    }
     fp.pack_rows(w, m, d, batch);
   }
   /// For products out (B, M) += in (B, D) W, W (D, M) row-major.
   void pack_cols(const T* w, Eigen::Index d, Eigen::Index m, Eigen::Index batch) {
-    use_half = bf16_products<T>();
-    if constexpr (std::is_same_v<T, float>)
+    choose(batch);
+    if constexpr (std::is_same_v<T, float>) {
       if (use_half) return half.pack_cols(w, static_cast<std::size_t>(d), static_cast<std::size_t>(m));
+      if (use_single) return single.pack_cols(w, static_cast<std::size_t>(d), static_cast<std::size_t>(m));
+    }
     fp.pack_cols(w, d, m, batch);
   }
   void multiply_add(const T* in, Eigen::Index in_stride, Eigen::Index batch, T* out, Eigen::Index out_stride) {
-    if constexpr (std::is_same_v<T, float>)
+    if constexpr (std::is_same_v<T, float>) {
       if (use_half)
         return half.multiply_add(in, static_cast<std::size_t>(in_stride), static_cast<std::size_t>(batch), out,
                                  static_cast<std::size_t>(out_stride));
+      if (use_single)
+        return single.multiply_add(in, static_cast<std::size_t>(in_stride), static_cast<std::size_t>(batch), out,
+                                   static_cast<std::size_t>(out_stride));
+    }
     fp.multiply_add(in, in_stride, batch, out, out_stride);
+  }
+
+ private:
+  void choose(Eigen::Index batch) {
+    use_half = bf16_products<T>();
+    use_single = false;
+    if constexpr (std::is_same_v<T, float>) use_single = !use_half && batch >= own_kernel_batch && own_fp32_products();
   }
 };
 
 }  // namespace freemo::nn::detail
+
+namespace freemo::nn {
+
+/// While it lives, the calling thread's float products in fp32 run Eigen's kernel instead of the kit's AVX-512 one
+/// (fp32_gemm.hpp): Eigen's results bit for bit, as before the kit had its own kernel, at Eigen's speed. Threads the
+/// trainer starts for a step follow the thread that starts them.
+class EigenFp32Products {
+ public:
+  explicit EigenFp32Products(bool eigen = true) : previous_(detail::eigen_products_slot()) {
+    detail::eigen_products_slot() = eigen;
+  }
+  ~EigenFp32Products() { detail::eigen_products_slot() = previous_; }
+  EigenFp32Products(const EigenFp32Products&) = delete;
+  EigenFp32Products& operator=(const EigenFp32Products&) = delete;
+
+  /// Whether the calling thread's fp32 products run Eigen's kernel now.
+  [[nodiscard]] static bool active() { return detail::eigen_products_slot(); }
+
+ private:
+  bool previous_;
+};
+
+}  // namespace freemo::nn

@@ -1,0 +1,306 @@
+// fp32 matrix products on AVX-512F with the layouts and tiling of the bf16 kernel (bf16_gemm.hpp), for the fp32
+// precision of precision.hpp where the CPU has AVX-512.
+//
+// C (M, N) (+)= op(A) (M, K) op(B) (K, N), float throughout:
+//   A: rows of float contiguous along the depth K (row stride kp = K rounded up to 16, zero-padded);
+//   B: panels of 48 columns, each depth's 48 values contiguous, so three 512-bit loads give one depth of a panel.
+// The micro-kernel keeps an 8 x 48 tile of C in 24 registers over a block of 128 depths (the panel block, 24 KB,
+// stays in the L1 cache): per depth three loads of B, eight broadcasts of A and 24 FMAs. Each element of C is the
+// sum over the depth blocks, in order, of each block's sum in depth order: the same for any M, N, thread or call, so
+// a row's result does not depend on the rows computed with it or on the thread that computes it. (A single row, a
+// matrix-vector product bound by reading B, is left to Eigen's kernel by the callers: products.hpp.)
+//
+// The functions carry their own target attribute (dispatched at run time, fp32_kernel_supported()), so they compile
+// whatever -march the including program uses; elsewhere products fall back to Eigen's.
+#pragma once
+
+#include <Eigen/Core>
+#include <algorithm>
+#include <cstddef>
+#include <cstring>
+#include <vector>
+
+#include "freemo/nn/bf16_gemm.hpp"
+
+namespace freemo::nn::detail::f32 {
+
+using Buffer = std::vector<float, Eigen::aligned_allocator<float>>;
+
+/// Whether this CPU runs the kernels below (AVX-512F).
+inline bool fp32_kernel_supported() {
+#if FREEMO_HAVE_BF16_KERNELS
+  static const bool supported = [] {
+    __builtin_cpu_init();
+    return __builtin_cpu_supports("avx512f") != 0;
+  }();
+  return supported;
+#else
+  return false;
+#endif
+}
+
+/// floats in one 512-bit register: the depth granule of the packed A rows.
+inline constexpr std::size_t depth_granule = 16;
+inline std::size_t padded_depth(std::size_t k) { return (k + depth_granule - 1) / depth_granule * depth_granule; }
+
+/// Columns of B per packed panel (three registers of 16) and depths per block of the micro-kernel.
+inline constexpr std::size_t panel_width = 48;
+inline constexpr std::size_t depth_block = 128;
+inline constexpr std::size_t row_block = 192;
+
+/// The packed B of op(B) (K, N): ceil(N / 48) panels of K depths x 48 floats.
+inline std::size_t panel_floats(std::size_t n, std::size_t k) {
+  return (n + panel_width - 1) / panel_width * panel_width * k;
+}
+
+/// Per-thread buffers of the operands being packed, kept between calls (they only grow).
+struct Scratch {
+  Buffer a, panels;
+};
+inline Scratch& scratch() {
+  thread_local Scratch s;
+  return s;
+}
+
+#if FREEMO_HAVE_BF16_KERNELS
+
+#define FREEMO_F32_TARGET __attribute__((target("avx512f,avx512bw,avx512vl,avx512dq")))
+
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wuninitialized"
+
+/// dst (rows, kp) = src (rows, k) (row stride ld), columns k .. kp zero.
+FREEMO_F32_TARGET inline void rows_from_rows(const float* src, std::size_t ld, std::size_t rows, std::size_t k,
+                                             float* dst, std::size_t kp) {
+  for (std::size_t r = 0; r < rows; ++r) {
+    const float* s = src + r * ld;
+    float* d = dst + r * kp;
+    std::size_t c = 0;
+    for (; c + 16 <= k; c += 16) _mm512_storeu_ps(d + c, _mm512_loadu_ps(s + c));
+    for (; c < kp; c += 16)
+      _mm512_storeu_ps(d + c, c < k ? _mm512_maskz_loadu_ps(bf16::kernel::first_lanes(k - c), s + c)
+                                    : _mm512_setzero_ps());
+  }
+}
+
+/// dst (rows, kp) with dst[r][c] = src[c * ld + r] (src is (k, rows) row-major), columns k .. kp zero: blocks of 16
+/// depths x 16 rows transposed in registers.
+FREEMO_F32_TARGET inline void rows_from_transposed(const float* src, std::size_t ld, std::size_t k, std::size_t rows,
+                                                   float* dst, std::size_t kp) {
+  __m512i w[16];
+  for (std::size_t r0 = 0; r0 < rows; r0 += 16) {
+    const std::size_t n = std::min<std::size_t>(16, rows - r0);
+    const __mmask16 mask = bf16::kernel::first_lanes(n);
+    for (std::size_t c0 = 0; c0 < kp; c0 += 16) {
+      for (std::size_t q = 0; q < 16; ++q) {
+        const std::size_t c = c0 + q;
+        w[q] = c < k ? _mm512_castps_si512(_mm512_maskz_loadu_ps(mask, src + c * ld + r0)) : _mm512_setzero_si512();
+      }
+      bf16::kernel::transpose16(w);  // w[l]: depths c0 .. c0 + 15 of row r0 + l
+      for (std::size_t l = 0; l < n; ++l) _mm512_storeu_si512(dst + (r0 + l) * kp + c0, w[l]);
+    }
+  }
+}
+
+/// Panels from B stored (K, N) row-major (row stride ld).
+FREEMO_F32_TARGET inline void panels_from_rows(const float* src, std::size_t ld, std::size_t k, std::size_t n,
+                                               float* dst) {
+  for (std::size_t j0 = 0; j0 < n; j0 += panel_width) {
+    float* panel = dst + j0 * k;
+    const std::size_t cols = std::min(panel_width, n - j0);
+    if (cols == panel_width) {
+      for (std::size_t p = 0; p < k; ++p)
+        for (std::size_t v = 0; v < panel_width; v += 16)
+          _mm512_storeu_ps(panel + p * panel_width + v, _mm512_loadu_ps(src + p * ld + j0 + v));
+      continue;
+    }
+    for (std::size_t p = 0; p < k; ++p)
+      for (std::size_t v = 0; v < panel_width; v += 16) {
+        const __mmask16 mask = v < cols ? bf16::kernel::first_lanes(cols - v) : __mmask16{0};
+        _mm512_storeu_ps(panel + p * panel_width + v, _mm512_maskz_loadu_ps(mask, src + p * ld + j0 + v));
+      }
+  }
+}
+
+/// Panels from B stored transposed, (N, K) row-major (row stride ld): blocks of 16 columns x 16 depths transposed in
+/// registers.
+FREEMO_F32_TARGET inline void panels_from_transposed(const float* src, std::size_t ld, std::size_t k, std::size_t n,
+                                                     float* dst) {
+  __m512i w[16];
+  for (std::size_t j0 = 0; j0 < n; j0 += panel_width) {
+    float* panel = dst + j0 * k;
+    for (std::size_t v = 0; v < panel_width; v += 16) {
+      const std::size_t j = j0 + v;
+      for (std::size_t c0 = 0; c0 < k; c0 += 16) {
+        const __mmask16 mask = bf16::kernel::first_lanes(k - c0);
+        for (std::size_t l = 0; l < 16; ++l)
+          w[l] = j + l < n ? _mm512_castps_si512(_mm512_maskz_loadu_ps(mask, src + (j + l) * ld + c0))
+                           : _mm512_setzero_si512();  // columns past N: zero
+        bf16::kernel::transpose16(w);                 // w[q]: depth c0 + q of the 16 columns
+        const std::size_t depths = std::min<std::size_t>(16, k - c0);
+        for (std::size_t q = 0; q < depths; ++q) _mm512_storeu_si512(panel + (c0 + q) * panel_width + v, w[q]);
+      }
+    }
+  }
+}
+
+namespace kernel {
+
+/// C rows [0, MR) x columns [0, cols) (cols <= 48) (+)= A rows (depths [0, depth), rows kp apart) x one panel block.
+template <int MR>
+FREEMO_F32_TARGET inline void tile(const float* a, std::size_t kp, const float* b, std::size_t depth, float* c,
+                                   std::size_t ldc, std::size_t cols, bool accumulate) {
+  __m512 acc[MR][3];
+#pragma GCC unroll 8
+  for (int i = 0; i < MR; ++i)
+#pragma GCC unroll 3
+    for (int v = 0; v < 3; ++v) acc[i][v] = _mm512_setzero_ps();
+  for (std::size_t p = 0; p < depth; ++p) {
+    const __m512 b0 = _mm512_loadu_ps(b + p * panel_width);
+    const __m512 b1 = _mm512_loadu_ps(b + p * panel_width + 16);
+    const __m512 b2 = _mm512_loadu_ps(b + p * panel_width + 32);
+#pragma GCC unroll 8
+    for (int i = 0; i < MR; ++i) {
+      const __m512 av = _mm512_set1_ps(a[i * kp + p]);
+      acc[i][0] = _mm512_fmadd_ps(av, b0, acc[i][0]);
+      acc[i][1] = _mm512_fmadd_ps(av, b1, acc[i][1]);
+      acc[i][2] = _mm512_fmadd_ps(av, b2, acc[i][2]);
+    }
+  }
+  const __mmask16 masks[3] = {bf16::kernel::first_lanes(cols),
+                              cols > 16 ? bf16::kernel::first_lanes(cols - 16) : __mmask16{0},
+                              cols > 32 ? bf16::kernel::first_lanes(cols - 32) : __mmask16{0}};
+#pragma GCC unroll 8
+  for (int i = 0; i < MR; ++i)
+#pragma GCC unroll 3
+    for (int v = 0; v < 3; ++v) {
+      float* out = c + i * ldc + 16 * v;
+      __m512 x = acc[i][v];
+      if (accumulate) x = _mm512_add_ps(x, _mm512_maskz_loadu_ps(masks[v], out));
+      _mm512_mask_storeu_ps(out, masks[v], x);
+    }
+}
+
+/// The rows [0, m) with one panel block: tiles of 8 rows, then one tile of the remaining 1 to 7.
+FREEMO_F32_TARGET inline void panel_rows(std::size_t m, const float* a, std::size_t kp, const float* b,
+                                         std::size_t depth, float* c, std::size_t ldc, std::size_t cols,
+                                         bool accumulate) {
+  std::size_t i = 0;
+  for (; i + 8 <= m; i += 8) tile<8>(a + i * kp, kp, b, depth, c + i * ldc, ldc, cols, accumulate);
+  a += i * kp;
+  c += i * ldc;
+  switch (m - i) {
+    case 7: return tile<7>(a, kp, b, depth, c, ldc, cols, accumulate);
+    case 6: return tile<6>(a, kp, b, depth, c, ldc, cols, accumulate);
+    case 5: return tile<5>(a, kp, b, depth, c, ldc, cols, accumulate);
+    case 4: return tile<4>(a, kp, b, depth, c, ldc, cols, accumulate);
+    case 3: return tile<3>(a, kp, b, depth, c, ldc, cols, accumulate);
+    case 2: return tile<2>(a, kp, b, depth, c, ldc, cols, accumulate);
+    case 1: return tile<1>(a, kp, b, depth, c, ldc, cols, accumulate);
+    default: return;
+  }
+}
+
+}  // namespace kernel
+
+/// C (M, N) (+)= A (M, k) * B for A as float rows (row stride kp >= k, a multiple of 16) and B as panels of k
+/// depths.
+FREEMO_F32_TARGET inline void gemm_packed(std::size_t m, std::size_t n, std::size_t k, std::size_t kp, const float* a,
+                                          const float* b, float* c, std::size_t ldc, bool accumulate) {
+  if (m == 0 || n == 0) return;
+  if (k == 0) {
+    if (!accumulate)
+      for (std::size_t i = 0; i < m; ++i) std::fill(c + i * ldc, c + i * ldc + n, 0.0f);
+    return;
+  }
+  // Row blocks of A (row_block x depth_block floats, 96 KB) stay in the L2 cache while the panels pass by.
+  for (std::size_t k0 = 0; k0 < k; k0 += depth_block) {
+    const std::size_t depth = std::min(k, k0 + depth_block) - k0;
+    const bool add = accumulate || k0 > 0;
+    for (std::size_t i0 = 0; i0 < m; i0 += row_block)
+      for (std::size_t j0 = 0; j0 < n; j0 += panel_width)
+        kernel::panel_rows(std::min(row_block, m - i0), a + i0 * kp + k0, kp, b + j0 * k + k0 * panel_width, depth,
+                           c + i0 * ldc + j0, ldc, std::min(panel_width, n - j0), add);
+  }
+}
+
+#pragma GCC diagnostic pop
+
+#else  // no x86-64 GCC/Clang: fp32_kernel_supported() is false and nothing below is reached
+
+inline void rows_from_rows(const float*, std::size_t, std::size_t, std::size_t, float*, std::size_t) {}
+inline void rows_from_transposed(const float*, std::size_t, std::size_t, std::size_t, float*, std::size_t) {}
+inline void panels_from_rows(const float*, std::size_t, std::size_t, std::size_t, float*) {}
+inline void panels_from_transposed(const float*, std::size_t, std::size_t, std::size_t, float*) {}
+inline void gemm_packed(std::size_t, std::size_t, std::size_t, std::size_t, const float*, const float*, float*,
+                        std::size_t, bool) {}
+
+#endif
+
+/// A as float rows: `rows` rows of depth k; `by_rows` when the depth runs along src's rows (src (rows, k)), else
+/// along its columns (src (k, rows)). `ld` is src's row stride.
+inline void pack_rows_operand(const float* src, std::size_t ld, bool by_rows, std::size_t rows, std::size_t k,
+                              Buffer& dst) {
+  const std::size_t kp = padded_depth(k);
+  if (dst.size() < rows * kp) dst.resize(rows * kp);
+  if (by_rows)
+    rows_from_rows(src, ld, rows, k, dst.data(), kp);
+  else
+    rows_from_transposed(src, ld, k, rows, dst.data(), kp);
+}
+
+/// B as panels: op(B) (k, n); `transposed` when src is stored (n, k) (row stride ld), else (k, n).
+inline void pack_panel_operand(const float* src, std::size_t ld, bool transposed, std::size_t k, std::size_t n,
+                               Buffer& dst) {
+  if (dst.size() < panel_floats(n, k)) dst.resize(panel_floats(n, k));
+  if (transposed)
+    panels_from_transposed(src, ld, k, n, dst.data());
+  else
+    panels_from_rows(src, ld, k, n, dst.data());
+}
+
+/// C (M, N) (+)= op(A) (M, K) * op(B) (K, N), all float row-major with row strides lda, ldb, ldc; op transposes the
+/// stored matrix when its flag is set (A stored (K, M), B stored (N, K)).
+inline void gemm(std::size_t m, std::size_t n, std::size_t k, const float* a, std::size_t lda, bool transpose_a,
+                 const float* b, std::size_t ldb, bool transpose_b, float* c, std::size_t ldc, bool accumulate) {
+  if (m == 0 || n == 0) return;
+  Scratch& s = scratch();
+  pack_rows_operand(a, lda, !transpose_a, m, k, s.a);
+  pack_panel_operand(b, ldb, transpose_b, k, n, s.panels);
+  gemm_packed(m, n, k, padded_depth(k), s.a.data(), s.panels.data(), c, ldc, accumulate);
+}
+
+/// A weight packed once and multiplied by many left-hand sides: out (B, M) += in (B, D) * L^T (the per-step
+/// products of a recurrent layer), the counterpart of bf16::Bf16Weight.
+class Fp32Weight {
+ public:
+  /// L = W, with W (M, D) row-major: products out += in W^T.
+  void pack_rows(const float* w, std::size_t m, std::size_t d) {
+    m_ = m;
+    d_ = d;
+    pack_panel_operand(w, d, true, d, m, packed_);
+  }
+  /// L = W^T, with W (D, M) row-major: products out += in W.
+  void pack_cols(const float* w, std::size_t d, std::size_t m) {
+    m_ = m;
+    d_ = d;
+    pack_panel_operand(w, m, false, d, m, packed_);
+  }
+  std::size_t rows() const { return m_; }
+  std::size_t depth() const { return d_; }
+
+  /// out (B, M) += in (B, D) * L^T; rows of in and out in_stride and out_stride apart.
+  void multiply_add(const float* in, std::size_t in_stride, std::size_t batch, float* out,
+                    std::size_t out_stride) const {
+    if (batch == 0 || m_ == 0) return;
+    Buffer& a = scratch().a;
+    pack_rows_operand(in, in_stride, true, batch, d_, a);
+    gemm_packed(batch, m_, d_, padded_depth(d_), a.data(), packed_.data(), out, out_stride, true);
+  }
+
+ private:
+  Buffer packed_;
+  std::size_t m_ = 0, d_ = 0;
+};
+
+}  // namespace freemo::nn::detail::f32
