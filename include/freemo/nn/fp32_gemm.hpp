@@ -2,13 +2,15 @@
 // precision of precision.hpp where the CPU has AVX-512.
 //
 // C (M, N) (+)= op(A) (M, K) op(B) (K, N), float throughout:
-//   A: rows of float contiguous along the depth K (row stride kp = K rounded up to 16, zero-padded);
+//   A: panels of 8 rows, each depth's 8 values contiguous (the last panel zero-padded), so a tile's eight
+//      broadcasts of one depth read 32 consecutive bytes;
 //   B: panels of 48 columns, each depth's 48 values contiguous, so three 512-bit loads give one depth of a panel.
-// The micro-kernel keeps an 8 x 48 tile of C in 24 registers over a block of 128 depths (the panel block, 24 KB,
-// stays in the L1 cache): per depth three loads of B, eight broadcasts of A and 24 FMAs. Each element of C is the
-// sum over the depth blocks, in order, of each block's sum in depth order: the same for any M, N, thread or call, so
-// a row's result does not depend on the rows computed with it or on the thread that computes it. (A single row, a
-// matrix-vector product bound by reading B, is left to Eigen's kernel by the callers: products.hpp.)
+// The micro-kernel keeps an 8 x 48 tile of C in 24 registers over a block of 256 depths: per depth three loads of
+// B, eight broadcasts of A and 24 FMAs. Rows are taken 128 at a time, each finished over all depth blocks before
+// the next, so its partial sums stay in the L2 cache with its rows of A while the panels of B pass by. Each element
+// of C is the sum over the depth blocks, in order, of each block's sum in depth order: the same for any M, N, thread
+// or call, so a row's result does not depend on the rows computed with it or on the thread that computes it. (A
+// single row, a matrix-vector product bound by reading B, is left to Eigen's kernel by the callers: products.hpp.)
 //
 // The functions carry their own target attribute (dispatched at run time, fp32_kernel_supported()), so they compile
 // whatever -march the including program uses; elsewhere products fall back to Eigen's.
@@ -39,14 +41,18 @@ inline bool fp32_kernel_supported() {
 #endif
 }
 
-/// floats in one 512-bit register: the depth granule of the packed A rows.
-inline constexpr std::size_t depth_granule = 16;
-inline std::size_t padded_depth(std::size_t k) { return (k + depth_granule - 1) / depth_granule * depth_granule; }
+/// Rows of A per packed panel (the micro-kernel's tile height).
+inline constexpr std::size_t row_panel = 8;
+/// The packed A of op(A) (M, K): ceil(M / 8) panels of K depths x 8 floats.
+inline std::size_t row_panel_floats(std::size_t m, std::size_t k) {
+  return (m + row_panel - 1) / row_panel * row_panel * k;
+}
 
 /// Columns of B per packed panel (three registers of 16) and depths per block of the micro-kernel.
 inline constexpr std::size_t panel_width = 48;
-inline constexpr std::size_t depth_block = 128;
-inline constexpr std::size_t row_block = 192;
+inline constexpr std::size_t depth_block = 256;
+inline constexpr std::size_t row_block = 128;
+inline constexpr std::size_t column_block = 8 * panel_width;
 
 /// The packed B of op(B) (K, N): ceil(N / 48) panels of K depths x 48 floats.
 inline std::size_t panel_floats(std::size_t n, std::size_t k) {
@@ -69,36 +75,35 @@ inline Scratch& scratch() {
 #pragma GCC diagnostic push
 #pragma GCC diagnostic ignored "-Wuninitialized"
 
-/// dst (rows, kp) = src (rows, k) (row stride ld), columns k .. kp zero.
+/// Row panels from A stored (rows, k) row-major (row stride ld): panel q holds, for each depth p, the values of rows
+/// 8q .. 8q + 7 (zero past `rows`). Blocks of 8 rows x 16 depths are transposed in registers.
 FREEMO_F32_TARGET inline void rows_from_rows(const float* src, std::size_t ld, std::size_t rows, std::size_t k,
-                                             float* dst, std::size_t kp) {
-  for (std::size_t r = 0; r < rows; ++r) {
-    const float* s = src + r * ld;
-    float* d = dst + r * kp;
-    std::size_t c = 0;
-    for (; c + 16 <= k; c += 16) _mm512_storeu_ps(d + c, _mm512_loadu_ps(s + c));
-    for (; c < kp; c += 16)
-      _mm512_storeu_ps(d + c, c < k ? _mm512_maskz_loadu_ps(bf16::kernel::first_lanes(k - c), s + c)
-                                    : _mm512_setzero_ps());
+                                             float* dst) {
+  for (std::size_t r0 = 0; r0 < rows; r0 += row_panel) {
+    float* panel = dst + r0 * k;
+    const std::size_t n = std::min(row_panel, rows - r0);
+    for (std::size_t c0 = 0; c0 < k; c0 += 16) {
+      const std::size_t depths = std::min<std::size_t>(16, k - c0);
+      const __mmask16 mask = bf16::kernel::first_lanes(depths);
+      alignas(64) float block[row_panel][16];
+      for (std::size_t i = 0; i < row_panel; ++i)
+        _mm512_store_ps(block[i], i < n ? _mm512_maskz_loadu_ps(mask, src + (r0 + i) * ld + c0) : _mm512_setzero_ps());
+      for (std::size_t q = 0; q < depths; ++q)
+        for (std::size_t i = 0; i < row_panel; ++i) panel[(c0 + q) * row_panel + i] = block[i][q];
+    }
   }
 }
 
-/// dst (rows, kp) with dst[r][c] = src[c * ld + r] (src is (k, rows) row-major), columns k .. kp zero: blocks of 16
-/// depths x 16 rows transposed in registers.
+/// Row panels from A stored transposed, (k, rows) row-major (row stride ld): each depth's 8 values are consecutive
+/// already.
 FREEMO_F32_TARGET inline void rows_from_transposed(const float* src, std::size_t ld, std::size_t k, std::size_t rows,
-                                                   float* dst, std::size_t kp) {
-  __m512i w[16];
-  for (std::size_t r0 = 0; r0 < rows; r0 += 16) {
-    const std::size_t n = std::min<std::size_t>(16, rows - r0);
-    const __mmask16 mask = bf16::kernel::first_lanes(n);
-    for (std::size_t c0 = 0; c0 < kp; c0 += 16) {
-      for (std::size_t q = 0; q < 16; ++q) {
-        const std::size_t c = c0 + q;
-        w[q] = c < k ? _mm512_castps_si512(_mm512_maskz_loadu_ps(mask, src + c * ld + r0)) : _mm512_setzero_si512();
-      }
-      bf16::kernel::transpose16(w);  // w[l]: depths c0 .. c0 + 15 of row r0 + l
-      for (std::size_t l = 0; l < n; ++l) _mm512_storeu_si512(dst + (r0 + l) * kp + c0, w[l]);
-    }
+                                                   float* dst) {
+  for (std::size_t r0 = 0; r0 < rows; r0 += row_panel) {
+    float* panel = dst + r0 * k;
+    const __mmask16 mask = bf16::kernel::first_lanes(std::min(row_panel, rows - r0));
+    for (std::size_t p = 0; p < k; ++p)
+      _mm256_storeu_ps(panel + p * row_panel,
+                       _mm512_castps512_ps256(_mm512_maskz_loadu_ps(mask, src + p * ld + r0)));
   }
 }
 
@@ -146,10 +151,11 @@ FREEMO_F32_TARGET inline void panels_from_transposed(const float* src, std::size
 
 namespace kernel {
 
-/// C rows [0, MR) x columns [0, cols) (cols <= 48) (+)= A rows (depths [0, depth), rows kp apart) x one panel block.
+/// C rows [0, MR) x columns [0, cols) (cols <= 48) (+)= one row panel block of A (depths [0, depth), 8 floats each)
+/// x one panel block of B.
 template <int MR>
-FREEMO_F32_TARGET inline void tile(const float* a, std::size_t kp, const float* b, std::size_t depth, float* c,
-                                   std::size_t ldc, std::size_t cols, bool accumulate) {
+FREEMO_F32_TARGET inline void tile(const float* a, const float* b, std::size_t depth, float* c, std::size_t ldc,
+                                   std::size_t cols, bool accumulate) {
   __m512 acc[MR][3];
 #pragma GCC unroll 8
   for (int i = 0; i < MR; ++i)
@@ -161,7 +167,7 @@ FREEMO_F32_TARGET inline void tile(const float* a, std::size_t kp, const float* 
     const __m512 b2 = _mm512_loadu_ps(b + p * panel_width + 32);
 #pragma GCC unroll 8
     for (int i = 0; i < MR; ++i) {
-      const __m512 av = _mm512_set1_ps(a[i * kp + p]);
+      const __m512 av = _mm512_set1_ps(a[p * row_panel + i]);
       acc[i][0] = _mm512_fmadd_ps(av, b0, acc[i][0]);
       acc[i][1] = _mm512_fmadd_ps(av, b1, acc[i][1]);
       acc[i][2] = _mm512_fmadd_ps(av, b2, acc[i][2]);
@@ -181,72 +187,75 @@ FREEMO_F32_TARGET inline void tile(const float* a, std::size_t kp, const float* 
     }
 }
 
-/// The rows [0, m) with one panel block: tiles of 8 rows, then one tile of the remaining 1 to 7.
-FREEMO_F32_TARGET inline void panel_rows(std::size_t m, const float* a, std::size_t kp, const float* b,
+/// The rows [0, m) with one panel block of B: `a` is the block (depths k0 ..) of the first row panel, panels
+/// `panel_stride` floats apart; tiles of 8 rows, then one tile of the remaining 1 to 7.
+FREEMO_F32_TARGET inline void panel_rows(std::size_t m, const float* a, std::size_t panel_stride, const float* b,
                                          std::size_t depth, float* c, std::size_t ldc, std::size_t cols,
                                          bool accumulate) {
   std::size_t i = 0;
-  for (; i + 8 <= m; i += 8) tile<8>(a + i * kp, kp, b, depth, c + i * ldc, ldc, cols, accumulate);
-  a += i * kp;
+  for (; i + 8 <= m; i += 8, a += panel_stride) tile<8>(a, b, depth, c + i * ldc, ldc, cols, accumulate);
   c += i * ldc;
   switch (m - i) {
-    case 7: return tile<7>(a, kp, b, depth, c, ldc, cols, accumulate);
-    case 6: return tile<6>(a, kp, b, depth, c, ldc, cols, accumulate);
-    case 5: return tile<5>(a, kp, b, depth, c, ldc, cols, accumulate);
-    case 4: return tile<4>(a, kp, b, depth, c, ldc, cols, accumulate);
-    case 3: return tile<3>(a, kp, b, depth, c, ldc, cols, accumulate);
-    case 2: return tile<2>(a, kp, b, depth, c, ldc, cols, accumulate);
-    case 1: return tile<1>(a, kp, b, depth, c, ldc, cols, accumulate);
+    case 7: return tile<7>(a, b, depth, c, ldc, cols, accumulate);
+    case 6: return tile<6>(a, b, depth, c, ldc, cols, accumulate);
+    case 5: return tile<5>(a, b, depth, c, ldc, cols, accumulate);
+    case 4: return tile<4>(a, b, depth, c, ldc, cols, accumulate);
+    case 3: return tile<3>(a, b, depth, c, ldc, cols, accumulate);
+    case 2: return tile<2>(a, b, depth, c, ldc, cols, accumulate);
+    case 1: return tile<1>(a, b, depth, c, ldc, cols, accumulate);
     default: return;
   }
 }
 
 }  // namespace kernel
 
-/// C (M, N) (+)= A (M, k) * B for A as float rows (row stride kp >= k, a multiple of 16) and B as panels of k
-/// depths.
-FREEMO_F32_TARGET inline void gemm_packed(std::size_t m, std::size_t n, std::size_t k, std::size_t kp, const float* a,
-                                          const float* b, float* c, std::size_t ldc, bool accumulate) {
+/// C (M, N) (+)= A (M, k) * B for A as row panels and B as column panels, both of k depths.
+FREEMO_F32_TARGET inline void gemm_packed(std::size_t m, std::size_t n, std::size_t k, const float* a, const float* b,
+                                          float* c, std::size_t ldc, bool accumulate) {
   if (m == 0 || n == 0) return;
   if (k == 0) {
     if (!accumulate)
       for (std::size_t i = 0; i < m; ++i) std::fill(c + i * ldc, c + i * ldc + n, 0.0f);
     return;
   }
-  // Row blocks of A (row_block x depth_block floats, 96 KB) stay in the L2 cache while the panels pass by.
-  for (std::size_t k0 = 0; k0 < k; k0 += depth_block) {
-    const std::size_t depth = std::min(k, k0 + depth_block) - k0;
-    const bool add = accumulate || k0 > 0;
+  // A block of C's rows (row_block rows) is finished over all depths before the next: its partial sums stay in the
+  // L2 cache with the row block of A (row_block x depth_block floats, 128 KB) while the panels pass by.
+  // Columns are taken column_block at a time, so the panels' depth block in use (column_block x depth_block) fits
+  // the L2 cache too.
+  for (std::size_t jb = 0; jb < n; jb += column_block)
     for (std::size_t i0 = 0; i0 < m; i0 += row_block)
-      for (std::size_t j0 = 0; j0 < n; j0 += panel_width)
-        kernel::panel_rows(std::min(row_block, m - i0), a + i0 * kp + k0, kp, b + j0 * k + k0 * panel_width, depth,
-                           c + i0 * ldc + j0, ldc, std::min(panel_width, n - j0), add);
-  }
+      for (std::size_t k0 = 0; k0 < k; k0 += depth_block) {
+        const std::size_t depth = std::min(k, k0 + depth_block) - k0;
+        const bool add = accumulate || k0 > 0;
+        for (std::size_t j0 = jb; j0 < std::min(n, jb + column_block); j0 += panel_width)
+          kernel::panel_rows(std::min(row_block, m - i0), a + i0 * k + k0 * row_panel, row_panel * k,
+                             b + j0 * k + k0 * panel_width, depth, c + i0 * ldc + j0, ldc,
+                             std::min(panel_width, n - j0), add);
+      }
 }
 
 #pragma GCC diagnostic pop
 
 #else  // no x86-64 GCC/Clang: fp32_kernel_supported() is false and nothing below is reached
 
-inline void rows_from_rows(const float*, std::size_t, std::size_t, std::size_t, float*, std::size_t) {}
-inline void rows_from_transposed(const float*, std::size_t, std::size_t, std::size_t, float*, std::size_t) {}
+inline void rows_from_rows(const float*, std::size_t, std::size_t, std::size_t, float*) {}
+inline void rows_from_transposed(const float*, std::size_t, std::size_t, std::size_t, float*) {}
 inline void panels_from_rows(const float*, std::size_t, std::size_t, std::size_t, float*) {}
 inline void panels_from_transposed(const float*, std::size_t, std::size_t, std::size_t, float*) {}
-inline void gemm_packed(std::size_t, std::size_t, std::size_t, std::size_t, const float*, const float*, float*,
-                        std::size_t, bool) {}
+inline void gemm_packed(std::size_t, std::size_t, std::size_t, const float*, const float*, float*, std::size_t,
+                        bool) {}
 
 #endif
 
-/// A as float rows: `rows` rows of depth k; `by_rows` when the depth runs along src's rows (src (rows, k)), else
+/// A as row panels: `rows` rows of depth k; `by_rows` when the depth runs along src's rows (src (rows, k)), else
 /// along its columns (src (k, rows)). `ld` is src's row stride.
 inline void pack_rows_operand(const float* src, std::size_t ld, bool by_rows, std::size_t rows, std::size_t k,
                               Buffer& dst) {
-  const std::size_t kp = padded_depth(k);
-  if (dst.size() < rows * kp) dst.resize(rows * kp);
+  if (dst.size() < row_panel_floats(rows, k)) dst.resize(row_panel_floats(rows, k));
   if (by_rows)
-    rows_from_rows(src, ld, rows, k, dst.data(), kp);
+    rows_from_rows(src, ld, rows, k, dst.data());
   else
-    rows_from_transposed(src, ld, k, rows, dst.data(), kp);
+    rows_from_transposed(src, ld, k, rows, dst.data());
 }
 
 /// B as panels: op(B) (k, n); `transposed` when src is stored (n, k) (row stride ld), else (k, n).
@@ -267,7 +276,7 @@ inline void gemm(std::size_t m, std::size_t n, std::size_t k, const float* a, st
   Scratch& s = scratch();
   pack_rows_operand(a, lda, !transpose_a, m, k, s.a);
   pack_panel_operand(b, ldb, transpose_b, k, n, s.panels);
-  gemm_packed(m, n, k, padded_depth(k), s.a.data(), s.panels.data(), c, ldc, accumulate);
+  gemm_packed(m, n, k, s.a.data(), s.panels.data(), c, ldc, accumulate);
 }
 
 /// A weight packed once and multiplied by many left-hand sides: out (B, M) += in (B, D) * L^T (the per-step
@@ -295,7 +304,7 @@ class Fp32Weight {
     if (batch == 0 || m_ == 0) return;
     Buffer& a = scratch().a;
     pack_rows_operand(in, in_stride, true, batch, d_, a);
-    gemm_packed(batch, m_, d_, padded_depth(d_), a.data(), packed_.data(), out, out_stride, true);
+    gemm_packed(batch, m_, d_, a.data(), packed_.data(), out, out_stride, true);
   }
 
  private:

@@ -1,13 +1,15 @@
 // The matrix products of the built-in layers, in the calling thread's product precision (precision.hpp):
 //   product<OpA, OpB>(C, A, B, accumulate):  C (+)= op(A) op(B)
-// for row-major Eigen matrices or blocks of them (a unit inner stride). In fp32, or for a double model, it is exactly
-// the Eigen expression `C.noalias() (+)= A * B` with the transposes, so results are what they were before the
-// precision existed; in bf16 the operands are rounded to bfloat16 and the sums kept in float (bf16_gemm.hpp).
+// for row-major Eigen matrices or blocks of them (a unit inner stride). In fp32 on a CPU with AVX-512, a product of
+// more than one row runs the kit's fp32 kernel (fp32_gemm.hpp), and a matrix-vector product Eigen's; elsewhere, for a
+// double model, or inside an EigenFp32Products scope, it is exactly the Eigen expression `C.noalias() (+)= A * B`
+// with the transposes. In bf16 the operands are rounded to bfloat16 and the sums kept in float (bf16_gemm.hpp).
 //
 // Eigen's own `C.noalias() = A * B` takes its GEMM packing buffers from the heap on every call past its 128 KB stack
-// limit (gemm_blocking_space, Eigen/src/Core/products/GeneralMatrixMatrix.h). The products here run the same
+// limit (gemm_blocking_space, Eigen/src/Core/products/GeneralMatrixMatrix.h). The Eigen products here run the same
 // general_matrix_matrix_product with the same blocking sizes, but in packing buffers each thread keeps between
-// calls (ThreadGemmBuffers), so a layer's steady state allocates nothing; the result is Eigen's, bit for bit.
+// calls (ThreadGemmBuffers), so a layer's steady state allocates nothing; the result is Eigen's, bit for bit. The
+// kit's kernels keep their packed operands in per-thread buffers too.
 #pragma once
 
 #include <Eigen/Core>
