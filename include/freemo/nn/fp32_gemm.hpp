@@ -24,6 +24,15 @@
 
 #include "freemo/nn/bf16_gemm.hpp"
 
+// GCC 12's AVX-512 intrinsics trip its own -Wmaybe-uninitialized when they are inlined into the kernels below (GCC
+// bug 105593, fixed in GCC 13): silenced here, as in bf16_gemm.hpp, so that a program including the kit with
+// -Wall -Werror builds.
+#if defined(__GNUC__) && !defined(__clang__) && __GNUC__ < 13
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#define FREEMO_F32_DIAGNOSTICS_PUSHED 1
+#endif
+
 namespace freemo::nn::detail::f32 {
 
 using Buffer = std::vector<float, Eigen::aligned_allocator<float>>;
@@ -100,10 +109,9 @@ FREEMO_F32_TARGET inline void rows_from_transposed(const float* src, std::size_t
                                                    float* dst) {
   for (std::size_t r0 = 0; r0 < rows; r0 += row_panel) {
     float* panel = dst + r0 * k;
-    const __mmask16 mask = bf16::kernel::first_lanes(std::min(row_panel, rows - r0));
+    const auto mask = static_cast<__mmask8>(bf16::kernel::first_lanes(std::min(row_panel, rows - r0)));
     for (std::size_t p = 0; p < k; ++p)
-      _mm256_storeu_ps(panel + p * row_panel,
-                       _mm512_castps512_ps256(_mm512_maskz_loadu_ps(mask, src + p * ld + r0)));
+      _mm256_storeu_ps(panel + p * row_panel, _mm256_maskz_loadu_ps(mask, src + p * ld + r0));
   }
 }
 
@@ -313,3 +321,8 @@ class Fp32Weight {
 };
 
 }  // namespace freemo::nn::detail::f32
+
+#ifdef FREEMO_F32_DIAGNOSTICS_PUSHED
+#pragma GCC diagnostic pop
+#undef FREEMO_F32_DIAGNOSTICS_PUSHED
+#endif
