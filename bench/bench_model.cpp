@@ -12,8 +12,9 @@
 //                                       (one shard per mode: the c = 1 and c = 0 batches in parallel at N = 2); wall
 //                                       time.
 //   Peak/GEMM/<p>                       this machine's matrix-product peak in each precision, for the rooflines: a
-//                                       (1024 x 1024) x (1024 x 1024) product, Eigen's kernel in fp32 (its packing
-//                                       included), the kit's bf16 kernel on operands converted beforehand in bf16.
+//                                       (1024 x 1024) x (1024 x 1024) product by the layers' kernel on operands
+//                                       packed beforehand: the kit's fp32 kernel (Eigen's on a CPU without
+//                                       AVX-512), the kit's bf16 kernel.
 //   Peak/ReadBandwidth                  memory bandwidth: a sum over 512 MiB of float (bytes/s counter).
 // <p> is the precision of the layers' matrix products (nn/precision.hpp): fp32, or bf16 where the CPU has
 // AVX512_BF16 (the bf16 cases are not registered elsewhere, and the program says so in its context).

@@ -66,6 +66,7 @@
 #include "freemo/motion/dataset.hpp"
 #include "freemo/motion/normalize.hpp"
 #include "freemo/nn/bf16_gemm.hpp"
+#include "freemo/nn/fp32_gemm.hpp"
 #include "freemo/nn/flops.hpp"
 #include "freemo/nn/precision.hpp"
 
@@ -536,8 +537,9 @@ void register_generator(const std::string& name, const Sizes& sizes = {}) {
 
 // ---- this machine's peaks -----------------------------------------------------------------------------------------
 
-/// Peak/GEMM/<precision>: a (1024 x 1024) x (1024 x 1024) product, Eigen's kernel (its packing included) in fp32, the
-/// kit's bf16 kernel on operands converted beforehand in bf16.
+/// Peak/GEMM/<precision>: a (1024 x 1024) x (1024 x 1024) product by the kernel the layers' products run, on operands
+/// packed beforehand: the kit's fp32 kernel in fp32 (Eigen's, its packing included, on a CPU without AVX-512), the
+/// kit's bf16 kernel in bf16. The case's label names the kernel.
 inline benchmark::internal::Benchmark* register_gemm_peak(nn::Precision precision) {
   const std::string name = std::string("Peak/GEMM/") + nn::precision_name(precision);
   return benchmark::RegisterBenchmark(name.c_str(), [precision](benchmark::State& state) {
@@ -547,8 +549,11 @@ inline benchmark::internal::Benchmark* register_gemm_peak(nn::Precision precisio
            const auto N = static_cast<Eigen::Index>(n);
            const Mat a = Mat::Random(N, N), b = Mat::Random(N, N);
            Mat c(N, N);
+           namespace f32 = nn::detail::f32;
            bf::Buffer a16;
            bf::PanelBuffer b16;
+           f32::Buffer a32, b32;
+           const bool own_fp32 = precision == nn::Precision::fp32 && f32::fp32_kernel_supported();
            if (precision == nn::Precision::bf16) {  // the kernel alone: operands converted once, outside the timing
              if (!nn::bf16_supported()) {
                state.SkipWithError("bf16 products need AVX512_BF16");
@@ -556,10 +561,18 @@ inline benchmark::internal::Benchmark* register_gemm_peak(nn::Precision precisio
              }
              bf::pack_rows_operand(a.data(), n, true, n, n, a16);
              bf::pack_panel_operand(b.data(), n, false, n, n, b16);
+           } else if (own_fp32) {  // the kit's fp32 kernel alone, as for bf16
+             f32::pack_rows_operand(a.data(), n, true, n, n, a32);
+             f32::pack_panel_operand(b.data(), n, false, n, n, b32);
            }
+           state.SetLabel(precision == nn::Precision::bf16 ? "kit bf16 kernel"
+                          : own_fp32                         ? "kit fp32 kernel"
+                                                             : "Eigen");
            for (auto _ : state) {
              if (precision == nn::Precision::bf16)
                bf::gemm_packed(n, n, bf::padded_depth(n), a16.data(), b16.data(), c.data(), n, false);
+             else if (own_fp32)
+               f32::gemm_packed(n, n, n, a32.data(), b32.data(), c.data(), n, false);
              else
                c.noalias() = a * b;
              benchmark::DoNotOptimize(c.data());
