@@ -156,20 +156,30 @@ motion::Dataset<float> one_clip_dataset(std::size_t frames) {
   return motion::Dataset<float>::from_clips(std::move(clips), o);
 }
 
+/// A seeded model with constant statistics and initial pose, and generation options for `batch` samples.
+template <class Net>
+struct GenerationSetup {
+  explicit GenerationSetup(std::size_t batch) : params(std::make_unique<model::Parameters<Net>>(Net{}, 3)) {
+    stats.mean = Tensor<float>::from_shape({Net::pose_dim});
+    stats.mean.fill(0.1f);
+    stats.stddev = Tensor<float>::from_shape({Net::pose_dim});
+    stats.stddev.fill(2.0f);
+    initial = Tensor<float>::from_shape({25, Net::pose_dim});
+    initial.fill(0.3f);
+    options.samples = batch;
+    options.seed = 5;
+  }
+  std::unique_ptr<model::Parameters<Net>> params;
+  motion::NormStats<float> stats;
+  Tensor<float> initial;
+  model::GenerateOptions options;
+};
+
 /// Allocations of each chunk after a first one at c = 0, for the chunks of `codes`.
 template <class Net>
 std::vector<long> generation_allocations(std::size_t batch, nn::Precision precision, std::vector<int> codes) {
-  auto params = std::make_unique<model::Parameters<Net>>(Net{}, 3);
-  motion::NormStats<float> stats;
-  stats.mean = Tensor<float>::from_shape({Net::pose_dim});
-  stats.mean.fill(0.1f);
-  stats.stddev = Tensor<float>::from_shape({Net::pose_dim});
-  stats.stddev.fill(2.0f);
-  Tensor<float> initial = Tensor<float>::from_shape({25, Net::pose_dim});
-  initial.fill(0.3f);
-  model::GenerateOptions options;
-  options.samples = batch;
-  options.seed = 5;
+  GenerationSetup<Net> setup(batch);
+  auto& [params, stats, initial, options] = setup;
   options.precision = precision;
   model::Generator<Net> g(params->net(), params->weights(), stats, initial, options);
   Tensor<float> audio = Tensor<float>::from_shape({batch, Net::audio_dim, 100});
@@ -253,17 +263,8 @@ std::vector<long> trainer_step_allocations(std::size_t batch, nn::Precision prec
 /// chunks have been made, and the number of chunks those pushes made.
 template <class Net>
 std::pair<std::vector<long>, std::size_t> streaming_allocations(std::size_t batch) {
-  auto params = std::make_unique<model::Parameters<Net>>(Net{}, 3);
-  motion::NormStats<float> stats;
-  stats.mean = Tensor<float>::from_shape({Net::pose_dim});
-  stats.mean.fill(0.1f);
-  stats.stddev = Tensor<float>::from_shape({Net::pose_dim});
-  stats.stddev.fill(2.0f);
-  Tensor<float> initial = Tensor<float>::from_shape({25, Net::pose_dim});
-  initial.fill(0.3f);
-  model::GenerateOptions options;
-  options.samples = batch;
-  options.seed = 5;
+  GenerationSetup<Net> setup(batch);
+  auto& [params, stats, initial, options] = setup;
   const audio::Mfcc<float> mfcc{features_of<Net>()};
   std::vector<int> codes(12);
   for (std::size_t i = 0; i < codes.size(); ++i) codes[i] = static_cast<int>(i % 3 == 1);

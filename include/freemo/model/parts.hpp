@@ -167,10 +167,6 @@ const Tensor<T>& or_zeros_of(const Tensor<T>& g, const Dims& shape, Tensor<T>& s
   return scratch;
 }
 template <class T>
-const Tensor<T>& or_zeros(const Tensor<T>& g, const Shape& shape, Tensor<T>& scratch) {
-  return or_zeros_of(g, shape, scratch);
-}
-template <class T>
 const Tensor<T>& or_zeros(const Tensor<T>& g, std::initializer_list<std::size_t> shape, Tensor<T>& scratch) {
   return or_zeros_of(g, shape, scratch);
 }

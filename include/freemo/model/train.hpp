@@ -132,14 +132,6 @@ void rows_into(const Tensor<T>& x, std::size_t a, std::size_t b, Tensor<T>& out)
   std::copy(x.data() + a * per, x.data() + b * per, out.data());
 }
 
-/// Rows [a, b) of a tensor's first axis (an empty tensor stays empty).
-template <class T>
-Tensor<T> rows(const Tensor<T>& x, std::size_t a, std::size_t b) {
-  Tensor<T> out;
-  rows_into(x, a, b, out);
-  return out;
-}
-
 /// out = the concatenation along the first axis of parts[i].*member, i < count (out's storage reused).
 template <class T, class Part, class Member>
 void concat_into(const std::vector<Part>& parts, Member member, std::size_t count, Tensor<T>& out) {
@@ -151,14 +143,6 @@ void concat_into(const std::vector<Part>& parts, Member member, std::size_t coun
   T* dst = out.data();
   for (std::size_t i = 0; i < count; ++i)
     dst = std::copy((parts[i].*member).data(), (parts[i].*member).data() + (parts[i].*member).size(), dst);
-}
-
-/// The concatenation along the first axis of parts[i].*member, i < count.
-template <class T, class Part, class Member>
-Tensor<T> concat(const std::vector<Part>& parts, Member member, std::size_t count) {
-  Tensor<T> out;
-  concat_into<T>(parts, member, count, out);
-  return out;
 }
 
 inline std::uint64_t derive(std::uint64_t seed, std::uint64_t a, std::uint64_t b = 0) {
