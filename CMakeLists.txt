@@ -165,7 +165,14 @@ endif()
 if(FREEMO_SANITIZE)
   # -O1 -g1 (after the build type's flags, so it wins): instrumented Eigen code compiles many times slower at -O2/-O3
   # with full debug info, and -O1 with line tables is what the sanitizers' documentation recommends.
-  target_compile_options(freemo_project_flags INTERFACE -fsanitize=address,undefined -fno-sanitize-recover=all
+  # UBSan without its null, alignment, vptr and pointer-overflow checks: a check on every pointer use and every
+  # pointer addition of Eigen's inlined kernels made the instrumented tests compile 1.5x as long (measured on
+  # test_generate.cpp: 52 s with them, 35 s without, ASan alone 36 s), and AddressSanitizer already stops at what
+  # they would mostly catch (a null dereference, an access outside an object); the kit has no virtual functions in
+  # the model path. The other UBSan checks (integer overflow, shifts, bounds of arrays, bool and enum values,
+  # division by zero, unreachable code, missing returns) stay.
+  target_compile_options(freemo_project_flags INTERFACE -fsanitize=address,undefined
+                         -fno-sanitize=null,alignment,vptr,pointer-overflow -fno-sanitize-recover=all
                          -fno-omit-frame-pointer -O1 -g1)
   target_link_options(freemo_project_flags INTERFACE -fsanitize=address,undefined)
 endif()

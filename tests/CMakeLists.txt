@@ -26,7 +26,7 @@ endfunction()
 # A test file in no group (any new one) is its own program bin/<name>, as is every file with
 # -DFREEMO_TEST_GROUPS=OFF (e.g. to build and debug one file alone).
 option(FREEMO_TEST_GROUPS "Compile the grouped test files of tests/CMakeLists.txt as one program per group" ON)
-set(FREEMO_TEST_GROUP_NAMES recurrent model parity layers motion audio)
+set(FREEMO_TEST_GROUP_NAMES recurrent model parity layers motion audio pipeline metrics)
 set(FREEMO_TEST_GROUP_recurrent test_lstm test_gru test_parity_recurrent test_packed_gemm test_bf16 test_fp32_gemm)
 set(FREEMO_TEST_GROUP_model test_model_gradients test_model_parity test_model_parity_full test_model_checkpoint
                             test_missing_points test_policy_composition test_bf16_model test_bench_flops)
@@ -36,6 +36,13 @@ set(FREEMO_TEST_GROUP_layers test_conv test_norm test_dropout test_loss test_com
 set(FREEMO_TEST_GROUP_motion test_dataset test_motion_io test_motion_real_data test_motion_ted test_skeleton
                              test_official_checkpoint test_normalize test_bvh test_auto_label test_npy)
 set(FREEMO_TEST_GROUP_audio test_mfcc test_resample test_mfcc_streaming test_prosody test_audio_file test_textgrid)
+set(FREEMO_TEST_GROUP_pipeline test_train test_generate test_switch test_switch_spec test_input_limits)
+set(FREEMO_TEST_GROUP_metrics test_metrics test_metrics_nets)
+# The renderer's tests draw with Cairo (freemo::render): a group only where the kit has that target.
+if(TARGET freemo::render)
+  list(APPEND FREEMO_TEST_GROUP_NAMES render)
+  set(FREEMO_TEST_GROUP_render test_render test_render_video test_render_page)
+endif()
 
 file(GLOB _freemo_test_sources CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/test_*.cpp")
 list(REMOVE_ITEM _freemo_test_sources "${CMAKE_CURRENT_SOURCE_DIR}/test_main.cpp")
@@ -79,6 +86,9 @@ foreach(_src IN LISTS _freemo_test_sources)
 endforeach()
 
 # The renderer's tests draw with Cairo: they link freemo::render (the kit plus Cairo, top-level CMakeLists.txt).
+if(TARGET freemo_tests_render)
+  target_link_libraries(freemo_tests_render PRIVATE freemo::render)
+endif()
 foreach(_t test_render test_render_video test_render_page)
   if(TARGET ${_t})
     if(NOT TARGET freemo::render)

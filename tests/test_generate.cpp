@@ -15,6 +15,10 @@
 #include "freemo/model/seam_smoothing.hpp"
 #include "tiny_freemo.hpp"
 
+// Everything below is in its own namespace: tests/CMakeLists.txt compiles this file together with others as
+// one translation unit, where file-local names of different files must not meet.
+namespace test_generate {
+
 using namespace freemo;
 using namespace freemo::model;
 using freemo::test::TinyFreeMo;
@@ -263,3 +267,5 @@ TEST_CASE("generate: sample counts and output sizes are bounded before anything 
   o.samples = 2;
   CHECK(generate(net, w, f.stats, f.features, 4, {1, 0}, f.initial, o).shape() == Shape{2, 50, 108});
 }
+
+}  // namespace test_generate

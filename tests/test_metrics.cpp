@@ -19,6 +19,10 @@
 #include "freemo/eval/pck.hpp"
 #include "freemo/eval/window_views.hpp"
 
+// Everything below is in its own namespace: tests/CMakeLists.txt compiles this file together with others as
+// one translation unit, where file-local names of different files must not meet.
+namespace test_metrics {
+
 using namespace freemo;
 using namespace freemo::eval;
 
@@ -271,3 +275,5 @@ TEST_CASE("random real window: crops, and seamless concatenation of short window
   Rng a(9), b(9);
   CHECK(random_real_window(w, 11, 4, a) == random_real_window(w, 11, 4, b));
 }
+
+}  // namespace test_metrics

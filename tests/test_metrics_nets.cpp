@@ -18,6 +18,10 @@
 #include "freemo/eval/quality.hpp"
 #include "freemo/io/npy.hpp"
 
+// Everything below is in its own namespace: tests/CMakeLists.txt compiles this file together with others as
+// one translation unit, where file-local names of different files must not meet.
+namespace test_metrics_nets {
+
 using namespace freemo;
 using namespace freemo::eval;
 namespace fs = std::filesystem;
@@ -171,3 +175,5 @@ TEST_CASE("protocol networks on the real TED poses tell speakers apart") {
   MESSAGE("quality of keller as bill: " << q.score << " (held-out accuracy " << q.heldout_accuracy << ")");
   CHECK(q.score < 0.2);
 }
+
+}  // namespace test_metrics_nets

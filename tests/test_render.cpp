@@ -13,6 +13,10 @@
 #include "freemo/render/panels.hpp"
 #include "freemo/render/scene.hpp"
 
+// Everything below is in its own namespace: tests/CMakeLists.txt compiles this file together with others as
+// one translation unit, where file-local names of different files must not meet.
+namespace test_render {
+
 using namespace freemo;
 using namespace freemo::render;
 
@@ -265,3 +269,5 @@ TEST_CASE("pixel test: each bone is drawn at its joints, the rest of the frame i
     CHECK(near_bad == 0);
   }
 }
+
+}  // namespace test_render

@@ -29,6 +29,10 @@
 
 extern char** environ;
 
+// Everything below is in its own namespace: tests/CMakeLists.txt compiles this file together with others as
+// one translation unit, where file-local names of different files must not meet.
+namespace test_render_page {
+
 using namespace freemo;
 using namespace freemo::render;
 namespace fs = std::filesystem;
@@ -351,3 +355,5 @@ TEST_CASE("the page loads in headless Chromium without console messages, plays, 
   }
   CHECK_MESSAGE(problems.empty(), problems);
 }
+
+}  // namespace test_render_page

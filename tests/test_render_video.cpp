@@ -17,6 +17,10 @@
 #include "freemo/render/video.hpp"
 #include "test_support.hpp"
 
+// Everything below is in its own namespace: tests/CMakeLists.txt compiles this file together with others as
+// one translation unit, where file-local names of different files must not meet.
+namespace test_render_video {
+
 using namespace freemo;
 using namespace freemo::render;
 namespace fs = std::filesystem;
@@ -228,3 +232,5 @@ TEST_CASE("errors: missing ffmpeg, unreadable sound, ffmpeg failing; no output a
   o.crf = 60;
   CHECK_THROWS_AS(render_video(layout, tmp.path / "x.mp4", o), value_error);
 }
+
+}  // namespace test_render_video

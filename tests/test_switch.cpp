@@ -18,6 +18,10 @@
 #include "freemo/audio/audio_file.hpp"
 #include "freemo/model/switch.hpp"
 
+// Everything below is in its own namespace: tests/CMakeLists.txt compiles this file together with others as
+// one translation unit, where file-local names of different files must not meet.
+namespace test_switch {
+
 using namespace freemo;
 using namespace freemo::model;
 namespace fs = std::filesystem;
@@ -338,3 +342,5 @@ TEST_CASE("switch detectors: one const detector used from several threads") {
   for (auto& th : threads) th.join();
   for (int v : ok) CHECK(v == 1);
 }
+
+}  // namespace test_switch

@@ -17,6 +17,10 @@
 #include "freemo/model/switch_spec.hpp"
 #include "freemo/text/textgrid.hpp"
 
+// Everything below is in its own namespace: tests/CMakeLists.txt compiles this file together with others as
+// one translation unit, where file-local names of different files must not meet.
+namespace test_switch_spec {
+
 using namespace freemo;
 using namespace freemo::model;
 namespace fs = std::filesystem;
@@ -189,3 +193,5 @@ TEST_CASE("switch spec: missing inputs and too few manual codes are refused with
   CHECK(switch_codes(parse("manual:"), {.chunks = 0}, generate_source).empty());
   CHECK(switch_codes(parse("bernoulli:0.5"), {.chunks = 0}, generate_source).empty());
 }
+
+}  // namespace test_switch_spec

@@ -19,6 +19,10 @@
 #include "freemo/model/trained.hpp"
 #include "tiny_freemo.hpp"
 
+// Everything below is in its own namespace: tests/CMakeLists.txt compiles this file together with others as
+// one translation unit, where file-local names of different files must not meet.
+namespace test_train {
+
 using namespace freemo;
 using namespace freemo::model;
 using freemo::test::TinyFreeMo;
@@ -384,3 +388,5 @@ TEST_CASE("bad configurations are refused with a reason") {
   Trainer<TinyFreeMo> t(model, data(), tiny_options(1));
   CHECK_THROWS_AS(t.restore(empty), format_error);
 }
+
+}  // namespace test_train

@@ -5,9 +5,9 @@
 #      libraries' packages disabled, and checks that neither its link command nor the program (its NEEDED entries)
 #      names FFTW, libsndfile or libsoxr;
 #   3. where KIT_SOURCE_DIR (the kit's source tree) has examples/extend/CMakeLists.txt, configures and builds that
-#      folder as a project of its own and runs its tests: two of its programs (FREEMO_EXTEND_ONLY), one that swaps an
-#      encoder and one whose prior has parameters of its own; the in-tree build compiles and runs them all against
-#      the same headers.
+#      folder as a project of its own and runs its test: one of its programs (FREEMO_EXTEND_ONLY), the one whose prior
+#      has parameters of its own, trained end to end with the rest of the model; the in-tree
+#      build compiles and runs them all against the same headers.
 file(REMOVE_RECURSE "${WORK_DIR}")
 # run(<command>...) runs a command and fails on a non-zero status; the output is printed and kept in run_output.
 function(run)
@@ -82,19 +82,19 @@ run("${program}")
 if(DEFINED KIT_SOURCE_DIR AND EXISTS "${KIT_SOURCE_DIR}/examples/extend/CMakeLists.txt")
   # The list of programs goes through an initial-cache file: on a command line run() would split it at its ';'.
   file(WRITE "${WORK_DIR}/extend-only.cmake"
-       "set(FREEMO_EXTEND_ONLY \"gru_encoder;mixture_prior\" CACHE STRING \"\")\n")
+       "set(FREEMO_EXTEND_ONLY \"mixture_prior\" CACHE STRING \"\")\n")
   run("${CMAKE_COMMAND}" -C "${WORK_DIR}/extend-only.cmake" -S "${KIT_SOURCE_DIR}/examples/extend"
       -B "${WORK_DIR}/build-extend" -DCMAKE_BUILD_TYPE=Release "-DCMAKE_PREFIX_PATH=${prefix}"
       "-Dfreemo_DIR=${package_dir}" "-DCMAKE_CXX_FLAGS=${flags}"
-      "-DCMAKE_CXX_FLAGS_RELEASE=-O1 -DNDEBUG")  # two of them, at -O1: the in-tree build builds and runs them all;
-                                                # this proves they build against the package
+      "-DCMAKE_CXX_FLAGS_RELEASE=-O1 -DNDEBUG")  # one of them, at -O1: the in-tree build builds and runs them all;
+                                                # this proves the folder builds against the package
   run("${CMAKE_COMMAND}" --build "${WORK_DIR}/build-extend" --parallel 2)
   get_filename_component(cmake_bin "${CMAKE_COMMAND}" DIRECTORY)
   find_program(CTEST ctest HINTS "${cmake_bin}" NO_DEFAULT_PATH)
   find_program(CTEST ctest)
   run("${CTEST}" --test-dir "${WORK_DIR}/build-extend" --output-on-failure)
-  if(NOT run_output MATCHES "tests passed, 0 tests failed out of 2")
-    message(FATAL_ERROR "the extension project did not run the tests of both programs")
+  if(NOT run_output MATCHES "tests passed, 0 tests failed out of 1")
+    message(FATAL_ERROR "the extension project did not run the test of its program")
   endif()
 else()
   message("no examples/extend/CMakeLists.txt in the kit's source tree: nothing more to build")
