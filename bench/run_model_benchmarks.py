@@ -130,22 +130,70 @@ def roofline_s(name, v, med):
     return t
 
 
-def table(cpp, peer, quick):
-    med = medians(cpp)
+def row_values(name, med, peer_cases):
+    """One case's numbers from one run of both sides: ours, PyTorch's, their ratio, the roofline, the thread speed-up."""
+    v = med.get(name)
+    p = peer_cases.get(name)
+    pt = p.get("median_s") if p and "error" not in p else None
+    peer_cell = f"fails: {p['error']}" if p and "error" in p else None
+    peer_note = ""
+    if name.startswith("TrainStep/") and name.endswith("/bf16") and pt is None:
+        # PyTorch's best working precision for training: fp32 when its bf16 autocast cannot train.
+        fp = peer_cases.get(name[: -len("bf16")] + "fp32")
+        if fp and "error" not in fp:
+            pt = fp.get("median_s")
+            peer_cell, peer_note = None, " (fp32: bf16 fails)"
+    ours = (v["wall_s"] if name.startswith("TrainerStep/") else v["time_s"]) if v else None
+    roof = roofline_s(name, v, med)
+    speedup = None
+    if name.startswith("TrainerStep/") and name.endswith("/threads:2"):
+        one = med.get(name[: -len("2")] + "1")
+        speedup = one["wall_s"] / ours if one and ours else None
+    return {"ours": ours, "pt": pt, "peer_cell": peer_cell, "peer_note": peer_note,
+            "ratio": pt / ours if pt and ours else None, "roof": roof,
+            "over": ours / roof if ours and roof else None, "speedup": speedup,
+            "gflops": v["gflops"] if v else None, "rtf": v.get("rtf") if v else None,
+            "count": p.get("count", "") if p else ""}
+
+
+def median_of(values):
+    """The median of the values that are not None (None when none is)."""
+    xs = sorted(x for x in values if x is not None)
+    if not xs:
+        return None
+    n = len(xs)
+    return xs[n // 2] if n % 2 else 0.5 * (xs[n // 2 - 1] + xs[n // 2])
+
+
+def table(runs, quick):
+    """The table of one run, or of several rounds of both sides (runs: [(cpp, peer)], alternating in time): then each
+    time is the median over the rounds, and the ratio, × roofline and thread speed-up are the medians of each round's
+    own (each round's two sides measured minutes apart, not a whole run apart)."""
+    cpp, peer = runs[-1]
+    meds = [medians(c) for c, _ in runs]
+    med = meds[-1]
     peer_cases = (peer or {}).get("cases", {})
     ctx = cpp.get("context", {})
     targets = dict(TARGETS)
-    lines = [f"## freemo model benchmarks, paper preset ({'quick' if quick else 'full'} run), one thread", ""]
+    rounds = len(runs)
+    lines = [f"## freemo model benchmarks, paper preset ({'quick' if quick else 'full'} run"
+             f"{f', {rounds} rounds' if rounds > 1 else ''}), one thread", ""]
     lines.append(f"- date: {ctx.get('date') or datetime.datetime.now().astimezone().isoformat(timespec='minutes')}")
     lines.append(f"- CPU: {cpu_model()} ({os.cpu_count()} logical CPUs); load average at the start "
-                 f"{ctx.get('load_avg_start', 'unknown')}, at the end {ctx.get('load_avg_end', 'unknown')}")
-    peaks = ", ".join(f"{p} {med[f'Peak/GEMM/{p}']['gflops']:.0f} GFLOP/s" for p in ("fp32", "bf16")
-                      if f"Peak/GEMM/{p}" in med)
-    bw = med.get("Peak/ReadBandwidth", {}).get("bytes_per_s")
+                 f"{runs[0][0].get('context', {}).get('load_avg_start', 'unknown')}, at the end "
+                 f"{ctx.get('load_avg_end', 'unknown')}")
+
+    def peak_text(m):
+        peaks = ", ".join(f"{p} {m[f'Peak/GEMM/{p}']['gflops']:.0f} GFLOP/s" for p in ("fp32", "bf16")
+                          if f"Peak/GEMM/{p}" in m)
+        bw = m.get("Peak/ReadBandwidth", {}).get("bytes_per_s")
+        return (f"{peaks or 'not measured'}; read bandwidth {f'{bw / 1e9:.1f} GB/s' if bw else 'not measured'}")
+
     lines.append(f"- {ctx.get('model', 'PaperFreeMo<float>')}; Eigen {ctx.get('eigen_version', '?')}, "
                  f"SIMD: {ctx.get('eigen_simd', '?')}, Eigen threads {ctx.get('eigen_threads', '?')}; bf16: "
-                 f"{ctx.get('bf16', '?')}; peaks of this run (1024³ product): {peaks or 'not measured'}; read "
-                 f"bandwidth {f'{bw / 1e9:.1f} GB/s' if bw else 'not measured'}")
+                 f"{ctx.get('bf16', '?')}; peaks (1024³ product) "
+                 + ("of this run: " + peak_text(med) if rounds == 1 else
+                    "by round: " + " | ".join(peak_text(m) for m in meds)))
     if peer:
         r = peer.get("reps", {})
         lines.append(f"- PyTorch peer: torch {peer.get('torch')}, {describe(peer.get('blas_report'))}; mapped "
@@ -160,10 +208,15 @@ def table(cpp, peer, quick):
     reps = sorted({v["repetitions"] for v in med.values()})
     lines.append(f"- C++: medians of {'/'.join(map(str, reps))} repetitions; CPU time per call on both sides "
                  f"(wall time in the JSON files; the TrainerStep cases are wall time)")
+    if rounds > 1:
+        lines.append(f"- {rounds} rounds, each bench_model then the peer: times are medians over the rounds; ratio, "
+                     f"× roofline and the thread speed-up are the medians of the rounds' own, and the column "
+                     f"'ratio by round' lists them")
     lines.append("")
-    lines.append("| case | ours (ms) | PyTorch (ms) | ratio | GFLOP/s | roofline (ms) | × roofline | RTF | "
+    extra = " ratio by round |" if rounds > 1 else ""
+    lines.append("| case | ours (ms) | PyTorch (ms) | ratio |" + extra + " GFLOP/s | roofline (ms) | × roofline | RTF | "
                  "PyTorch calls | target | |")
-    lines.append("|---|---:|---:|---:|---:|---:|---:|---:|---:|---|---|")
+    lines.append("|---|---:|---:|---:|" + ("---|" if rounds > 1 else "") + "---:|---:|---:|---:|---:|---|---|")
     met = missed = 0
 
     def verdict(ok):
@@ -176,20 +229,17 @@ def table(cpp, peer, quick):
 
     names = list(med) + [n for n in peer_cases if n not in med]
     for name in names:
-        v = med.get(name)
-        p = peer_cases.get(name)
-        pt = p.get("median_s") if p and "error" not in p else None
-        peer_cell = f"fails: {p['error']}" if p and "error" in p else fmt_ms(pt)
-        if name.startswith("TrainStep/") and name.endswith("/bf16") and pt is None:
-            # PyTorch's best working precision for training: fp32 when its bf16 autocast cannot train.
-            fp = peer_cases.get(name[: -len("bf16")] + "fp32")
-            if fp and "error" not in fp:
-                pt = fp.get("median_s")
-                peer_cell = f"{fmt_ms(pt)} (fp32: bf16 fails)"
-        ours = (v["wall_s"] if name.startswith("TrainerStep/") else v["time_s"]) if v else None
-        ratio = pt / ours if pt and ours else None
-        roof = roofline_s(name, v, med)
-        over = ours / roof if ours and roof else None
+        per_round = [row_values(name, m, (pr or {}).get("cases", {})) for m, (_, pr) in zip(meds, runs)]
+        last = per_round[-1]
+        ours = median_of(x["ours"] for x in per_round)
+        pt = median_of(x["pt"] for x in per_round)
+        ratio = median_of(x["ratio"] for x in per_round)
+        roof = median_of(x["roof"] for x in per_round)
+        over = median_of(x["over"] for x in per_round)
+        speedup = median_of(x["speedup"] for x in per_round)
+        gflops = median_of(x["gflops"] for x in per_round)
+        rtf = median_of(x["rtf"] for x in per_round)
+        peer_cell = last["peer_cell"] or (fmt_ms(pt) + last["peer_note"] if pt else "n/a")
         goals, verdicts = [], []
         if name in targets:
             goals.append(f"≥{targets[name]:g}× PyTorch")
@@ -198,17 +248,19 @@ def table(cpp, peer, quick):
             goals.append(f"≤{ROOFLINE_TARGETS[name]:g}× roofline")
             verdicts.append(verdict(None if over is None else over <= ROOFLINE_TARGETS[name]))
         if name.startswith("TrainerStep/") and name.endswith("/threads:2"):
-            one = med.get(name[: -len("2")] + "1")
-            speedup = one["wall_s"] / ours if one and ours else None
             goals.append(f"≥{THREAD_TARGET:g}× threads:1")
             verdicts.append(verdict(None if speedup is None else speedup >= THREAD_TARGET) +
                             (f" ({speedup:.2f}×)" if speedup else ""))
-        ours_cell = fmt_ms(ours) if v else "n/a"
-        gflops = f"{v['gflops']:.1f}" if v else ""
-        rtf = f"{v['rtf']:.1f}" if v and v.get("rtf") else ""
-        lines.append(f"| {name} | {ours_cell} | {peer_cell} | {f'{ratio:.2f}×' if ratio else 'n/a'} | {gflops} | "
-                     f"{fmt_ms(roof) if roof else ''} | {f'{over:.2f}' if over else ''} | {rtf} | "
-                     f"{p.get('count', '') if p else ''} | {'; '.join(goals)} | {'; '.join(verdicts)} |")
+        by_round = ""
+        if rounds > 1:
+            values = [x["ratio"] if x["ratio"] is not None else x["speedup"] for x in per_round]
+            shown = " / ".join(f"{x:.2f}" if x is not None else "n/a" for x in values)
+            by_round = (" " + shown if any(x is not None for x in values) else "") + " |"
+        lines.append(f"| {name} | {fmt_ms(ours) if ours else 'n/a'} | {peer_cell} | "
+                     f"{f'{ratio:.2f}×' if ratio else 'n/a'} |{by_round} {f'{gflops:.1f}' if gflops else ''} | "
+                     f"{fmt_ms(roof) if roof else ''} | {f'{over:.2f}' if over else ''} | "
+                     f"{f'{rtf:.1f}' if rtf else ''} | {last['count']} | {'; '.join(goals)} | "
+                     f"{'; '.join(verdicts)} |")
     lines.append("")
     lines.append(f"targets met: {met}, missed: {missed}")
     return "\n".join(lines) + "\n"
@@ -224,8 +276,13 @@ def main():
     parser.add_argument("--min-time", type=float, default=0.0,
                         help="--benchmark_min_time per repetition in seconds (default 0.5; quick 0.1)")
     parser.add_argument("--filter", default="", help="regular expression selecting cases (C++ and peer)")
-    parser.add_argument("--peer-json", default="", help="reuse this saved peer JSON instead of running the peer")
-    parser.add_argument("--cpp-json", default="", help="reuse this saved bench_model JSON instead of running it")
+    parser.add_argument("--rounds", type=int, default=1,
+                        help="run bench_model and the peer this many times, alternating, and report medians over "
+                             "the rounds (on a machine whose speed drifts; default 1)")
+    parser.add_argument("--peer-json", action="append", default=[],
+                        help="reuse this saved peer JSON instead of running the peer (once per round)")
+    parser.add_argument("--cpp-json", action="append", default=[],
+                        help="reuse this saved bench_model JSON instead of running it (once per round)")
     parser.add_argument("--out-dir", default="", help="where results go (default: <build-dir>/bench-results)")
     args = parser.parse_args()
 
@@ -233,29 +290,45 @@ def main():
     min_time = args.min_time or (0.1 if args.quick else 0.5)
     out_dir = args.out_dir or os.path.join(args.build_dir, "bench-results")
     os.makedirs(out_dir, exist_ok=True)
+    if args.rounds < 1:
+        parser.error("--rounds must be at least 1")
+    if (args.cpp_json or args.peer_json) and args.rounds > 1:
+        parser.error("--rounds runs the programs; to print a table again, give each round's --cpp-json and "
+                     "--peer-json instead")
+    if args.peer_json and args.cpp_json and len(args.peer_json) != len(args.cpp_json):
+        parser.error("give as many --peer-json files as --cpp-json files (one of each per round)")
 
-    if args.cpp_json:
-        with open(args.cpp_json, encoding="utf-8") as f:
-            cpp = json.load(f)
-    else:
-        load_start = load_average()
-        exe = ensure_benchmark(args.build_dir, "bench_model", args.bench)
-        cpp = run_cpp(exe, os.path.join(out_dir, "bench_model.json"), repetitions, min_time, args.filter)
-        cpp.setdefault("context", {})["load_avg_start"] = load_start
-        cpp["context"]["freemo_run"] = "quick" if args.quick else "full"
-    if args.peer_json:
-        with open(args.peer_json, encoding="utf-8") as f:
-            peer = json.load(f)
-    elif args.no_peer:
-        peer = None
-    else:
-        peer = run_peer(os.path.join(out_dir, "peer_pytorch_model.json"), args.quick, args.filter)
-    if not args.cpp_json:
-        cpp["context"]["load_avg_end"] = load_average()
-        with open(os.path.join(out_dir, "bench_model.json"), "w", encoding="utf-8") as f:
-            json.dump(cpp, f, indent=1)
+    def saved(kind, r, rounds):  # where round r's results go
+        return os.path.join(out_dir, f"{kind}.json" if rounds == 1 else f"{kind}.round{r + 1}.json")
 
-    md = table(cpp, peer, cpp.get("context", {}).get("freemo_run", "quick" if args.quick else "full") == "quick")
+    runs = []
+    rounds = len(args.cpp_json) if args.cpp_json else len(args.peer_json) if args.peer_json else args.rounds
+    for r in range(rounds):
+        if rounds > 1:
+            log(f"== round {r + 1} of {rounds}")
+        if args.cpp_json:
+            with open(args.cpp_json[r], encoding="utf-8") as f:
+                cpp = json.load(f)
+        else:
+            load_start = load_average()
+            exe = ensure_benchmark(args.build_dir, "bench_model", args.bench)
+            cpp = run_cpp(exe, saved("bench_model", r, rounds), repetitions, min_time, args.filter)
+            cpp.setdefault("context", {})["load_avg_start"] = load_start
+            cpp["context"]["freemo_run"] = "quick" if args.quick else "full"
+        if args.peer_json:
+            with open(args.peer_json[r], encoding="utf-8") as f:
+                peer = json.load(f)
+        elif args.no_peer:
+            peer = None
+        else:
+            peer = run_peer(saved("peer_pytorch_model", r, rounds), args.quick, args.filter)
+        if not args.cpp_json:
+            cpp["context"]["load_avg_end"] = load_average()
+            with open(saved("bench_model", r, rounds), "w", encoding="utf-8") as f:
+                json.dump(cpp, f, indent=1)
+        runs.append((cpp, peer))
+
+    md = table(runs, runs[-1][0].get("context", {}).get("freemo_run", "quick" if args.quick else "full") == "quick")
     with open(os.path.join(out_dir, "model_benchmarks.md"), "w", encoding="utf-8") as f:
         f.write(md)
     print(md, end="")

@@ -168,6 +168,9 @@ if(NOT FREEMO_SANITIZE)
            COMMAND ${CMAKE_COMMAND} -DBUILD_DIR=${CMAKE_BINARY_DIR} -DSOURCE_DIR=${CMAKE_CURRENT_SOURCE_DIR}/consumer
                    -DWORK_DIR=${CMAKE_BINARY_DIR}/consumer-test -DKIT_SOURCE_DIR=${PROJECT_SOURCE_DIR}
                    -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/install_and_build.cmake)
+  # The longest test (it builds three projects): a high COST makes `ctest -j` start it first, beside the others,
+  # instead of last and alone.
+  set_tests_properties(package.install_and_consume PROPERTIES COST 1000)
   # Where the kit has freemo::bench (Google Benchmark found): a tiny generator benchmark built out of tree with
   # freemo_add_generator_benchmark against a fresh install, and run.
   if(TARGET freemo_bench)
@@ -176,6 +179,7 @@ if(NOT FREEMO_SANITIZE)
                      -DSOURCE_DIR=${CMAKE_CURRENT_SOURCE_DIR}/consumer/bench
                      -DWORK_DIR=${CMAKE_BINARY_DIR}/consumer-bench-test
                      -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/generator_benchmark.cmake)
+    set_tests_properties(package.generator_benchmark PROPERTIES COST 500)
   endif()
 endif()
 
