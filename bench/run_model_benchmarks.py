@@ -12,6 +12,9 @@ SGEMM speed, and warns when PyTorch runs on the reference BLAS.
                                            3 calls of each slow one (the PyTorch training step takes minutes)
   bench/run_model_benchmarks.py --quick    short run: 3 repetitions (C++); the peer skips its Objective cases, does
                                            no warm-up call of the slow cases and times them once (--no-peer skips it)
+  bench/run_model_benchmarks.py --rounds 3 three full runs of both sides in turn: each time is the median over the
+                                           rounds, each ratio the median of the rounds' own ratios (for a machine
+                                           whose speed drifts between the C++ half of a run and the peer's)
 
 bench_model is taken from <build-dir>/bin (default <repo>/build); when it is missing, the script configures and builds
 that one target there. Raw results (Google Benchmark JSON, peer JSON) and the table are written to

@@ -200,7 +200,14 @@ if(Python3_Interpreter_FOUND)
   add_test(NAME package.component_headers
            COMMAND Python3::Interpreter ${CMAKE_CURRENT_SOURCE_DIR}/consumer/check_target_headers.py
                    ${PROJECT_SOURCE_DIR} ${_freemo_target_args})
+  # bench/run_model_benchmarks.py's table over several rounds (--rounds): medians of the rounds' own ratios. The
+  # Release pass only: it runs no kit code.
+  if(NOT FREEMO_SANITIZE)
+    add_test(NAME bench.model_runner_rounds
+             COMMAND Python3::Interpreter ${CMAKE_CURRENT_SOURCE_DIR}/test_model_benchmark_rounds.py)
+    set_tests_properties(bench.model_runner_rounds PROPERTIES PASS_REGULAR_EXPRESSION "all checks passed")
+  endif()
 else()
-  message(STATUS "package.component_headers skipped: it needs Python 3")
+  message(STATUS "package.component_headers and bench.model_runner_rounds skipped: they need Python 3")
 endif()
 add_subdirectory(fuzz)
