@@ -10,7 +10,7 @@ drift apart only through the products' rounding. As a control, the same pair run
 fp32 changes nothing but the order of the gradient sums: how far that moves the fp32 curve is the scale against which
 the bf16 difference is read. Compared: the median training loss over the last 100 steps, and every validation pass
 (fixed batches, the same at each pass). Target: the loss after 1000 steps within 2 % of the fp32 run's. --reuse keeps
-the models and logs of an earlier run. Needs build/bin/freemo and a CPU with AVX512_BF16; about 16 minutes on 2 cores.
+the models and logs of an earlier run. Needs build/bin/freemo and a CPU with AVX512_BF16; 7-16 minutes on 2 cores.
 """
 
 import argparse
