@@ -301,11 +301,13 @@ def main():
     if args.peer_json and args.cpp_json and len(args.peer_json) != len(args.cpp_json):
         parser.error("give as many --peer-json files as --cpp-json files (one of each per round)")
 
-    def saved(kind, r, rounds):  # where round r's results go
+    rounds = len(args.cpp_json) if args.cpp_json else len(args.peer_json) if args.peer_json else args.rounds
+
+    def saved(kind, r):  # where round r's results go
         return os.path.join(out_dir, f"{kind}.json" if rounds == 1 else f"{kind}.round{r + 1}.json")
 
+    exe = None if args.cpp_json else ensure_benchmark(args.build_dir, "bench_model", args.bench)
     runs = []
-    rounds = len(args.cpp_json) if args.cpp_json else len(args.peer_json) if args.peer_json else args.rounds
     for r in range(rounds):
         if rounds > 1:
             log(f"== round {r + 1} of {rounds}")
@@ -314,8 +316,7 @@ def main():
                 cpp = json.load(f)
         else:
             load_start = load_average()
-            exe = ensure_benchmark(args.build_dir, "bench_model", args.bench)
-            cpp = run_cpp(exe, saved("bench_model", r, rounds), repetitions, min_time, args.filter)
+            cpp = run_cpp(exe, saved("bench_model", r), repetitions, min_time, args.filter)
             cpp.setdefault("context", {})["load_avg_start"] = load_start
             cpp["context"]["freemo_run"] = "quick" if args.quick else "full"
         if args.peer_json:
@@ -324,10 +325,10 @@ def main():
         elif args.no_peer:
             peer = None
         else:
-            peer = run_peer(saved("peer_pytorch_model", r, rounds), args.quick, args.filter)
+            peer = run_peer(saved("peer_pytorch_model", r), args.quick, args.filter)
         if not args.cpp_json:
             cpp["context"]["load_avg_end"] = load_average()
-            with open(saved("bench_model", r, rounds), "w", encoding="utf-8") as f:
+            with open(saved("bench_model", r), "w", encoding="utf-8") as f:
                 json.dump(cpp, f, indent=1)
         runs.append((cpp, peer))
 
