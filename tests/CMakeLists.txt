@@ -26,6 +26,10 @@ endfunction()
 # A test file in no group (any new one) is its own program bin/<name>, as is every file with
 # -DFREEMO_TEST_GROUPS=OFF (e.g. to build and debug one file alone).
 option(FREEMO_TEST_GROUPS "Compile the grouped test files of tests/CMakeLists.txt as one program per group" ON)
+# -DFREEMO_UNIT_TESTS=OFF leaves out every unit-test program (the groups, the single files, tests/fuzz's replay) and
+# keeps the rest: the compile-fail, package and command-line tests and the programs those run. tests/run.sh builds
+# the unit tests once, in its sanitizer pass, and its Release pass with this OFF.
+option(FREEMO_UNIT_TESTS "Build and register the unit-test programs of tests/" ON)
 set(FREEMO_TEST_GROUP_NAMES recurrent model parity layers motion audio pipeline metrics)
 set(FREEMO_TEST_GROUP_recurrent test_lstm test_gru test_parity_recurrent test_packed_gemm test_bf16 test_fp32_gemm)
 set(FREEMO_TEST_GROUP_model test_model_gradients test_model_parity test_model_parity_full test_model_checkpoint
@@ -46,7 +50,7 @@ endif()
 
 file(GLOB _freemo_test_sources CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/test_*.cpp")
 list(REMOVE_ITEM _freemo_test_sources "${CMAKE_CURRENT_SOURCE_DIR}/test_main.cpp")
-if(FREEMO_TEST_GROUPS)
+if(FREEMO_TEST_GROUPS AND FREEMO_UNIT_TESTS)
   foreach(_group IN LISTS FREEMO_TEST_GROUP_NAMES)
     set(_target freemo_tests_${_group})
     set(_group_sources "")
@@ -80,7 +84,7 @@ foreach(_src IN LISTS _freemo_test_sources)
     target_link_libraries(${_name} PRIVATE freemo_test_main)
     target_compile_definitions(${_name} PRIVATE FREEMO_GOLDEN_DIR="${FREEMO_GOLDEN_DIR}"
                                                FREEMO_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-  else()
+  elseif(FREEMO_UNIT_TESTS)
     freemo_test(${_name} "${_src}")
   endif()
 endforeach()
@@ -210,4 +214,6 @@ if(Python3_Interpreter_FOUND)
 else()
   message(STATUS "package.component_headers and bench.model_runner_rounds skipped: they need Python 3")
 endif()
-add_subdirectory(fuzz)
+if(FREEMO_UNIT_TESTS)
+  add_subdirectory(fuzz)
+endif()

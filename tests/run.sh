@@ -1,9 +1,14 @@
 #!/usr/bin/env bash
-# Builds and runs the whole test suite in a Release build (with the benchmarks and examples, so they are known to
-# compile, and the command-line tests), then builds and runs the kit's unit tests (tests/) again under
-# AddressSanitizer + UndefinedBehaviorSanitizer. The sanitizer pass leaves out the command-line program and its tests:
-# they exercise the same headers the unit tests do, and compiling the program's ten translation units a second time,
-# instrumented, would take a third of the whole command. Build trees: build/ and build-sanitize/.
+# Builds and runs the whole test suite in two passes, each test in one of them:
+#   1. a Release build of everything a user runs (the command-line program and its tests, the examples and their
+#      tests, the Python module, the benchmarks, so they are known to compile) with the compile-fail and package
+#      tests, and without the unit tests (-DFREEMO_UNIT_TESTS=OFF);
+#   2. the kit's unit tests (tests/, with the fuzz corpus replay) built once, under AddressSanitizer +
+#      UndefinedBehaviorSanitizer (optimised at -O1, CMakeLists.txt).
+# Compiling is nearly all of the command's time; building the unit tests a second time, uninstrumented, took a third
+# of it (about 650 of 3,300 CPU-seconds, 2026-12-25), and their Release build stays one switch away:
+# `cmake -S . -B build -DCMAKE_BUILD_TYPE=Release && cmake --build build && ctest --test-dir build`.
+# Build trees: build/ and build-sanitize/.
 # Usage: bash tests/run.sh            (from the repository root; needs the packages of install-deps.sh)
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -25,8 +30,8 @@ run_suite() {
 # FREEMO_MPI=ON: MPI must be found, so the data-parallel training and its tests (cli.mpi.*) cannot be left out; the
 # sanitizer pass configures without MPI, so the kit is also built and tested as a user without MPI has it.
 # FREEMO_PYTHON=ON likewise: the Python module and its tests (python.bindings) cannot be left out.
-run_suite build -DCMAKE_BUILD_TYPE=Release -DFREEMO_MPI=ON -DFREEMO_PYTHON=ON
+run_suite build -DCMAKE_BUILD_TYPE=Release -DFREEMO_MPI=ON -DFREEMO_PYTHON=ON -DFREEMO_UNIT_TESTS=OFF
 ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
   run_suite build-sanitize -DCMAKE_BUILD_TYPE=Release -DFREEMO_SANITIZE=ON -DFREEMO_MPI=OFF \
   -DFREEMO_BUILD_BENCHMARKS=OFF -DFREEMO_BUILD_EXAMPLES=OFF
-echo "== all tests passed: the whole suite in Release, the unit tests under the sanitizers"
+echo "== all tests passed: the programs, examples and package in Release, the unit tests under the sanitizers"

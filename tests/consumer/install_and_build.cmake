@@ -22,6 +22,9 @@ endfunction()
 set(prefix "${WORK_DIR}/prefix")
 set(package_dir "${prefix}/share/cmake/freemo")
 set(flags -Wall\ -Wextra\ -Wpedantic\ -Werror)
+# The consumers 1 and 2 check what the package gives a project (targets, include paths, the libraries linked), and
+# their programs run toy sizes: built at -O0 (in 60 % of the time of the Release -O3), with the same warnings.
+set(consumer_release_flags "-DCMAKE_CXX_FLAGS_RELEASE=-O0 -DNDEBUG")
 run("${CMAKE_COMMAND}" --install "${BUILD_DIR}" --prefix "${prefix}")
 foreach(f freemoConfig.cmake freemoConfigVersion.cmake freemoTargets.cmake freemoNnTargets.cmake
           freemoAudioTargets.cmake freemoMotionTargets.cmake)
@@ -32,14 +35,14 @@ endforeach()
 
 # 1. The whole kit.
 run("${CMAKE_COMMAND}" -S "${SOURCE_DIR}" -B "${WORK_DIR}/build" -DCMAKE_BUILD_TYPE=Release
-    "-DCMAKE_PREFIX_PATH=${prefix}" "-DCMAKE_CXX_FLAGS=${flags}")
+    "-DCMAKE_PREFIX_PATH=${prefix}" "-DCMAKE_CXX_FLAGS=${flags}" "${consumer_release_flags}")
 run("${CMAKE_COMMAND}" --build "${WORK_DIR}/build")
 run("${WORK_DIR}/build/consumer")
 
 # 2. freemo::nn alone: the package must not even look for the other targets' libraries (a find_package of one of
 # them would fail here; that none is looked for leaves the switches unused, hence --no-warn-unused-cli).
 run("${CMAKE_COMMAND}" -S "${SOURCE_DIR}/nn" -B "${WORK_DIR}/build-nn" --no-warn-unused-cli -DCMAKE_BUILD_TYPE=Release
-    "-DCMAKE_PREFIX_PATH=${prefix}" "-DCMAKE_CXX_FLAGS=${flags}"
+    "-DCMAKE_PREFIX_PATH=${prefix}" "-DCMAKE_CXX_FLAGS=${flags}" "${consumer_release_flags}"
     -DCMAKE_DISABLE_FIND_PACKAGE_FFTW3=ON -DCMAKE_DISABLE_FIND_PACKAGE_SndFile=ON
     -DCMAKE_DISABLE_FIND_PACKAGE_Soxr=ON -DCMAKE_DISABLE_FIND_PACKAGE_nlohmann_json=ON
     -DCMAKE_DISABLE_FIND_PACKAGE_Cairo=ON)
