@@ -115,7 +115,9 @@ function(freemo_compile_fail case expected)
   add_test(NAME compile_fail.${case}
            COMMAND ${CMAKE_COMMAND} -DBUILD_DIR=${CMAKE_BINARY_DIR} -DTARGET=compile_fail_${case}
                    "-DEXPECTED=${expected}" -P ${CMAKE_CURRENT_SOURCE_DIR}/compile_fail/expect_compile_error.cmake)
-  set_tests_properties(compile_fail.${case} PROPERTIES RESOURCE_LOCK freemo_build_tree)
+  # One at a time (each runs a build in the build tree); a COST above the other tests' makes `ctest -j` start the
+  # chain of them first, beside the rest, instead of leaving it to run alone at the end.
+  set_tests_properties(compile_fail.${case} PROPERTIES RESOURCE_LOCK freemo_build_tree COST 100)
 endfunction()
 
 freemo_compile_fail(not_a_layer "freemo layer contract: the type has no member `using scalar_type")

@@ -236,6 +236,57 @@ TEST_CASE("clip_grad_norm: above and below the maximum, infinity and 1-norms, no
   CHECK(many[123] == doctest::Approx(0.5e-3).epsilon(1e-5));
 }
 
+// The AVX-512 loops (vector_kernels.hpp) against the scalar loops they replace, written out here: Adam's float update
+// must match bit for bit at every length (whole blocks of 16 and the masked remainder), with and without weight
+// decay; the sum of squares must match a long-double sum to 1e-12 relative (rounding of up to 1e5 terms in double;
+// a value left out would be off by 1e-6 or more) and give the same value on every call.
+TEST_CASE("Adam's and the 2-norm's vector loops: Adam bit for bit the scalar loop, the norm to 1e-12") {
+  if (!detail::optim_avx512_supported()) {
+    MESSAGE("no AVX-512 on this CPU: the scalar loops run, which the other cases check");
+    return;
+  }
+  Rng rng(11);
+  for (const double wd : {0.0, 0.01}) {
+    for (const std::size_t n : {std::size_t{1}, std::size_t{15}, std::size_t{16}, std::size_t{17}, std::size_t{40},
+                                std::size_t{1000}, std::size_t{4099}}) {
+      std::vector<float> p(n), g(n), pr, m(n, 0.f), v(n, 0.f);
+      for (std::size_t i = 0; i < n; ++i) {
+        p[i] = static_cast<float>(rng.normal());
+        g[i] = static_cast<float>(rng.normal()) * (i % 7 == 0 ? 1e-6f : 1.f);
+      }
+      pr = p;
+      Adam<float> adam(AdamOptions{.lr = 1e-3, .weight_decay = wd});
+      const float b1 = 0.9f, b2 = 0.999f, omb1 = static_cast<float>(1.0 - 0.9), omb2 = static_cast<float>(1.0 - 0.999);
+      for (int step = 1; step <= 3; ++step) {
+        for (std::size_t i = 0; i < n; ++i) g[i] = g[i] * 0.5f + static_cast<float>(step) * 1e-3f;
+        adam.step(std::span<float>(p), std::span<const float>(g));
+        const double bc1 = 1.0 - std::pow(0.9, step), bc2 = 1.0 - std::pow(0.999, step);
+        const float bc2s = static_cast<float>(std::sqrt(bc2)), nss = static_cast<float>(-(1e-3 / bc1));
+        for (std::size_t i = 0; i < n; ++i) {
+          const float grad = wd != 0.0 ? std::fma(pr[i], static_cast<float>(wd), g[i]) : g[i];
+          m[i] = std::fma(grad, omb1, m[i] * b1);
+          v[i] = std::fma(omb2 * grad, grad, v[i] * b2);
+          const float denom = std::sqrt(v[i]) / bc2s + 1e-8f;
+          pr[i] = pr[i] + nss * m[i] / denom;
+        }
+        bool same = true;
+        for (std::size_t i = 0; i < n; ++i)
+          same = same && p[i] == pr[i] && adam.exp_avg()[i] == m[i] && adam.exp_avg_sq()[i] == v[i];
+        CHECK_MESSAGE(same, "n = " << n << ", weight decay " << wd << ", step " << step);
+      }
+    }
+  }
+  for (const std::size_t n : {std::size_t{0}, std::size_t{1}, std::size_t{7}, std::size_t{33}, std::size_t{100003}}) {
+    std::vector<float> g(n);
+    for (auto& x : g) x = static_cast<float>(rng.normal()) * 3.f;
+    long double ref = 0;
+    for (float x : g) ref += static_cast<long double>(x) * static_cast<long double>(x);
+    const double got = detail::sum_of_squares(std::span<const float>(g));
+    CHECK(got == doctest::Approx(static_cast<double>(ref)).epsilon(1e-12));  // a sum of 1e5 terms: ~1e-14 typical
+    CHECK(detail::sum_of_squares(std::span<const float>(g)) == got);
+  }
+}
+
 TEST_CASE("StepLR: torch's sequence, chained, and applied to an optimiser") {
   StepLR s(1.0, 2, 0.5);
   CHECK(s.lr() == 1.0);

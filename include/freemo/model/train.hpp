@@ -306,8 +306,7 @@ class Trainer {
     if (opt_.clip_norm > 0) {
       norm = optim::clip_grad_norm(g, opt_.clip_norm);
     } else {
-      for (T v : g) norm += static_cast<double>(v) * static_cast<double>(v);
-      norm = std::sqrt(norm);
+      norm = std::sqrt(optim::detail::sum_of_squares(std::span<const T>(g)));
     }
     r.grad_norm = norm;
     if (!std::isfinite(norm))
@@ -317,7 +316,13 @@ class Trainer {
       merge_running();
       reducer_.broadcast(model_.buffers(), 0);  // rank 0 runs the first shard of each mode, which updates them
     }
-    optim_.step(model_.parameters(), std::span<const T>(g));
+    const auto on_threads = [this](std::size_t tasks, auto&& task) {
+      train_detail::parallel_for(tasks, opt_.threads, task);
+    };
+    if constexpr (requires { optim_.step(model_.parameters(), std::span<const T>(g), on_threads); })
+      optim_.step(model_.parameters(), std::span<const T>(g), on_threads);  // its loop on the trainer's threads
+    else
+      optim_.step(model_.parameters(), std::span<const T>(g));
     ++step_;
     r.step = step_;
     return r;

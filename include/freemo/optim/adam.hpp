@@ -5,7 +5,8 @@
 // Operation order and rounding follow torch's CPU kernels: every hyper-parameter is rounded to T first, the
 // `add(x, alpha=a)` and `addcmul` updates are fused multiply-adds (as torch's vectorised AVX2/AVX-512 kernels
 // compute them), the bias corrections and the step size are computed in double. With T = float this reproduces
-// torch's float32 results bit for bit on such CPUs.
+// torch's float32 results bit for bit on such CPUs. For float on a CPU with AVX-512 the loop runs 16 values at a
+// time (vector_kernels.hpp), with the same results bit for bit.
 #pragma once
 
 #include <algorithm>
@@ -15,10 +16,12 @@
 #include <limits>
 #include <span>
 #include <string>
+#include <type_traits>
 #include <utility>
 #include <vector>
 
 #include "freemo/core/error.hpp"
+#include "freemo/optim/vector_kernels.hpp"
 
 namespace freemo::optim {
 
@@ -43,6 +46,16 @@ class Adam {
 
   /// One update of `params` from `grads` (same size; the same size on every call once the state exists).
   void step(std::span<T> params, std::span<const T> grads) {
+    step(params, grads, [](std::size_t tasks, auto&& task) {
+      for (std::size_t i = 0; i < tasks; ++i) task(i);
+    });
+  }
+
+  /// The same update, its values cut into up to 64 ranges that `parallel_for(n, task)` runs (task(i) for every
+  /// i < n, on any threads, each i once; the model::Trainer passes its worker pool). Every value's update depends on
+  /// that value alone, so the result is the same bit for bit however the ranges are run.
+  template <class ParallelFor>
+  void step(std::span<T> params, std::span<const T> grads, ParallelFor&& parallel_for) {
     if (params.size() != grads.size())
       throw shape_error("Adam::step: " + std::to_string(params.size()) + " parameters but " +
                         std::to_string(grads.size()) + " gradients");
@@ -74,18 +87,34 @@ class Adam {
     T* v = exp_avg_sq_.data();
     T* vmax = max_exp_avg_sq_.data();
     const std::size_t n = params.size();
-    for (std::size_t i = 0; i < n; ++i) {
-      const T grad = decay ? std::fma(p[i], weight_decay, g[i]) : g[i];  // grad.add(param, alpha=wd)
-      m[i] = std::fma(grad, one_minus_beta1, m[i] * beta1);               // exp_avg.mul_(b1).add_(g, alpha=1-b1)
-      v[i] = std::fma(one_minus_beta2 * grad, grad, v[i] * beta2);        // exp_avg_sq.mul_(b2).addcmul_(g, g, 1-b2)
-      T second = v[i];
-      if (opt_.amsgrad) {
-        vmax[i] = maximum(vmax[i], v[i]);
-        second = vmax[i];
+    // Ranges of at least 64 Ki values (a task's start costs a few microseconds), their bounds multiples of 16.
+    const std::size_t tasks = std::clamp<std::size_t>(n >> 16, 1, 64);
+    const auto bound = [&](std::size_t t) { return t == tasks ? n : n / tasks * t / 16 * 16; };
+    parallel_for(tasks, [&](std::size_t t) {
+      const std::size_t lo = bound(t), hi = bound(t + 1);
+#if FREEMO_HAVE_OPTIM_AVX512
+      if constexpr (std::is_same_v<T, float>) {
+        if (!opt_.amsgrad && detail::optim_avx512_supported()) {  // the same operations, 16 values at a time
+          const detail::AdamStepConstants k{beta1, beta2, one_minus_beta1, one_minus_beta2, weight_decay, eps,
+                                            bias_correction2_sqrt, neg_step_size, decay};
+          detail::adam_update_avx512(p + lo, g + lo, m + lo, v + lo, hi - lo, k);
+          return;
+        }
       }
-      const T denom = std::sqrt(second) / bias_correction2_sqrt + eps;
-      p[i] = p[i] + neg_step_size * m[i] / denom;  // param.addcdiv_(exp_avg, denom, value=-step_size)
-    }
+#endif
+      for (std::size_t i = lo; i < hi; ++i) {
+        const T grad = decay ? std::fma(p[i], weight_decay, g[i]) : g[i];  // grad.add(param, alpha=wd)
+        m[i] = std::fma(grad, one_minus_beta1, m[i] * beta1);               // exp_avg.mul_(b1).add_(g, alpha=1-b1)
+        v[i] = std::fma(one_minus_beta2 * grad, grad, v[i] * beta2);  // exp_avg_sq.mul_(b2).addcmul_(g, g, 1-b2)
+        T second = v[i];
+        if (opt_.amsgrad) {
+          vmax[i] = maximum(vmax[i], v[i]);
+          second = vmax[i];
+        }
+        const T denom = std::sqrt(second) / bias_correction2_sqrt + eps;
+        p[i] = p[i] + neg_step_size * m[i] / denom;  // param.addcdiv_(exp_avg, denom, value=-step_size)
+      }
+    });
   }
 
   /// Steps a model (anything with parameters() and gradients() spans).

@@ -9,14 +9,32 @@
 #include <limits>
 #include <span>
 #include <string>
+#include <type_traits>
 
 #include "freemo/core/error.hpp"
+#include "freemo/optim/vector_kernels.hpp"
 
 namespace freemo::optim {
 
+namespace detail {
+/// The sum of g^2 in double: on AVX-512 for float in 32 running sums (vector_kernels.hpp), elsewhere in order. Either
+/// way the value depends on the gradients only.
+template <class T>
+double sum_of_squares(std::span<const T> grads) {
+#if FREEMO_HAVE_OPTIM_AVX512
+  if constexpr (std::is_same_v<std::remove_const_t<T>, float>)
+    if (optim_avx512_supported()) return sum_of_squares_avx512(grads.data(), grads.size());
+#endif
+  double total = 0.0;
+  for (T g : grads) total += static_cast<double>(g) * static_cast<double>(g);
+  return total;
+}
+}  // namespace detail
+
 /// Scales `grads` in place so that their `norm_type`-norm is at most `max_norm`; returns the norm before clipping.
 /// `norm_type` is any p > 0 or infinity (the largest |g|). Sums are accumulated in double (torch accumulates in the
-/// gradients' precision, so the float32 norm may differ in its last bits). An empty span has norm 0.
+/// gradients' precision, so the float32 norm may differ in its last bits; the 2-norm's sum of squares runs in 32
+/// partial sums on AVX-512). An empty span has norm 0.
 /// error_if_nonfinite: a NaN or infinite norm throws value_error and leaves `grads` untouched; otherwise such a
 /// norm is used as torch does (the gradients become NaN or zero).
 template <class T>
@@ -35,7 +53,7 @@ double clip_grad_norm(std::span<T> grads, double max_norm, double norm_type = 2.
       total = std::max(total, a);
     }
   } else if (norm_type == 2.0) {
-    for (T g : grads) total += static_cast<double>(g) * static_cast<double>(g);
+    total = detail::sum_of_squares(std::span<const T>(grads));
     total = std::sqrt(total);
   } else if (norm_type == 1.0) {
     for (T g : grads) total += std::abs(static_cast<double>(g));

@@ -11,7 +11,13 @@
 //   AdamStepLR  Adam with the paper-era StepLR (lr 1e-4, x0.95 every 10k steps; official src/trainer/Trainer.py,
 //               the Oct-2021 generate_on_audio.py argument list), the trainer's default
 //   SgdStepLR   SGD (momentum, Nesterov, weight decay) with the same kind of schedule
-// A user's optimiser (e.g. AdamW with a cosine schedule) is any type with the five members above.
+// A user's optimiser (e.g. AdamW with a cosine schedule) is any type with the five members above. It may also have
+//
+//   template <class ParallelFor> void step(std::span<T> params, std::span<const T> grads, ParallelFor&& parallel_for);
+//
+// the same update with its work cut into tasks: parallel_for(n, task) runs task(i) for every i < n, on the threads
+// of the model::Trainer (TrainOptions::threads), and returns when all are done. The trainer calls it where it exists
+// (AdamStepLR has it), else the two-argument step on one thread.
 #pragma once
 
 #include <concepts>
@@ -95,6 +101,12 @@ class AdamStepLR {
 
   void step(std::span<T> params, std::span<const T> grads) {
     adam_.step(params, grads);
+    if (schedule_.step_size > 0) sched_.step(adam_);
+  }
+  /// The same step with Adam's loop cut into ranges that `parallel_for` runs (Adam::step).
+  template <class ParallelFor>
+  void step(std::span<T> params, std::span<const T> grads, ParallelFor&& parallel_for) {
+    adam_.step(params, grads, parallel_for);
     if (schedule_.step_size > 0) sched_.step(adam_);
   }
   [[nodiscard]] double lr() const { return adam_.lr(); }
