@@ -5,8 +5,9 @@
 #      tests, and without the unit tests (-DFREEMO_UNIT_TESTS=OFF);
 #   2. the kit's unit tests (tests/, with the fuzz corpus replay) built once, under AddressSanitizer +
 #      UndefinedBehaviorSanitizer (optimised at -O1, CMakeLists.txt).
-# Compiling is nearly all of the command's time; building the unit tests a second time, uninstrumented, took a third
-# of it (about 650 of 3,300 CPU-seconds, 2026-12-25), and their Release build stays one switch away:
+# Compiling is nearly all of the command's time; building and running the unit tests a second time, uninstrumented,
+# took a quarter of it (the whole command: 51 CPU-minutes with it, 37 without, 2026-12-25), and their Release build
+# stays one switch away:
 # `cmake -S . -B build -DCMAKE_BUILD_TYPE=Release && cmake --build build && ctest --test-dir build`.
 # Build trees: build/ and build-sanitize/.
 # Usage: bash tests/run.sh            (from the repository root; needs the packages of install-deps.sh)
