@@ -199,6 +199,14 @@ def table(runs, quick):
                     "by round: " + " | ".join(peak_text(m) for m in meds)))
     if peer:
         r = peer.get("reps", {})
+        if rounds > 1:  # each round checks the kernel sets again: which one it chose, at what speed
+            by_round = []
+            for _, p in runs:
+                rep = (p or {}).get("blas_report") or {}
+                by_round.append(f"{rep.get('coretype') or rep.get('blas', 'unchecked')}"
+                                + (f" {rep['sgemm_gflops']:.0f} GFLOP/s" if rep.get("sgemm_gflops") else ""))
+            lines.append(f"- the peer's OpenBLAS kernel set by round (its 1024³ SGEMM): {' | '.join(by_round)}; the "
+                         f"next line is the last round's check")
         lines.append(f"- PyTorch peer: torch {peer.get('torch')}, {describe(peer.get('blas_report'))}; mapped "
                      f"{', '.join(peer.get('blas_libraries', [])) or 'no BLAS library'}; oneDNN "
                      f"{peer.get('mkldnn_enabled')}; torch.set_num_threads({peer.get('threads')}); "
