@@ -171,6 +171,61 @@ TEST_CASE("Conv1d in float agrees with double") {
   for (std::size_t i = 0; i < yd.size(); ++i) CHECK(yf.data()[i] == doctest::Approx(yd.data()[i]).epsilon(1e-5));
 }
 
+namespace {
+/// A float Conv1d against the same layer in double (whose products stay Eigen's, on the input unfolded whole):
+/// outputs, parameter and input gradients to a relative 1e-5 of each tensor's norm. The float forward runs on the
+/// kit's kernels where the CPU has them, which unfold the input one 48-column block at a time; the backward then
+/// unfolds it itself.
+template <std::size_t In, std::size_t Out, std::size_t K, std::size_t S, std::size_t P, PadMode M>
+void check_float_against_double(std::size_t batch, std::size_t length) {
+  using CF = Conv1d<In, Out, K, S, P, M, float>;
+  using CD = Conv1d<In, Out, K, S, P, M, double>;
+  std::vector<float> pf(CF::parameter_count);
+  std::vector<double> pd(CD::parameter_count);
+  Rng rng(5);
+  CF{}.initialize(pf.data(), nullptr, rng);
+  for (std::size_t i = 0; i < pf.size(); ++i) pd[i] = pf[i];
+  const Tensor<double> xd = random_tensor({batch, In, length}, 9);
+  Tensor<float> xf = Tensor<float>::from_shape(shape_of(xd));
+  for (std::size_t i = 0; i < xd.size(); ++i) xf.data()[i] = static_cast<float>(xd.data()[i]);
+  Tensor<float> yf, gxf;
+  Tensor<double> yd, gxd;
+  typename CF::workspace_type wf;
+  typename CD::workspace_type wd;
+  CF{}.forward({}, Weights<float>{pf.data(), nullptr, nullptr}, xf, yf, wf);
+  CD{}.forward({}, Weights<double>{pd.data(), nullptr, nullptr}, xd, yd, wd);
+  const Tensor<double> gyd = random_tensor(shape_of(yd), 10);
+  Tensor<float> gyf = Tensor<float>::from_shape(shape_of(gyd));
+  for (std::size_t i = 0; i < gyd.size(); ++i) gyf.data()[i] = static_cast<float>(gyd.data()[i]);
+  std::vector<float> gf(CF::parameter_count, 0.0f);
+  std::vector<double> gd(CD::parameter_count, 0.0);
+  CF{}.backward(Weights<float>{pf.data(), nullptr, nullptr}, gf.data(), xf, yf, gyf, &gxf, wf);
+  CD{}.backward(Weights<double>{pd.data(), nullptr, nullptr}, gd.data(), xd, yd, gyd, &gxd, wd);
+  const auto relative = [](const auto* f, const double* d, std::size_t n) {
+    double diff = 0, norm = 0;
+    for (std::size_t i = 0; i < n; ++i) {
+      diff += (double(f[i]) - d[i]) * (double(f[i]) - d[i]);
+      norm += d[i] * d[i];
+    }
+    return std::sqrt(diff / norm);
+  };
+  INFO(CF::type_name() << " on " << shape_string(xd.shape()));
+  REQUIRE(yf.size() == yd.size());
+  CHECK(relative(yf.data(), yd.data(), yd.size()) < 1e-5);
+  CHECK(relative(gf.data(), gd.data(), gd.size()) < 1e-5);
+  CHECK(relative(gxf.data(), gxd.data(), gxd.size()) < 1e-5);
+}
+}  // namespace
+
+TEST_CASE("Conv1d in float, batches of many column blocks, agrees with double forward and backward") {
+  // Column blocks that start and end inside a batch item, items shorter than a block, padding and strides.
+  check_float_against_double<6, 5, 7, 1, 3, PadMode::reflect>(5, 23);  // 115 columns
+  check_float_against_double<4, 6, 4, 2, 2, PadMode::zeros>(7, 19);    // 70 columns of 10
+  check_float_against_double<13, 64, 7, 1, 0, PadMode::zeros>(3, 40);  // the paper G_r's first layer
+  check_float_against_double<3, 8, 5, 1, 2, PadMode::reflect>(40, 3);  // items of 3 columns, many per block
+  check_float_against_double<8, 4, 3, 1, 1, PadMode::zeros>(1, 150);   // one item over four blocks
+}
+
 TEST_CASE("Conv1d passes gradient checks with zero and reflect padding and strides") {
   check_gradients<Conv1d<3, 4, 3, 1, 0, PadMode::zeros, double>>({2, 3, 8});
   check_gradients<Conv1d<3, 4, 3, 1, 0, PadMode::zeros, double>>({1, 3, 8});

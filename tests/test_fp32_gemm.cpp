@@ -166,3 +166,49 @@ TEST_CASE("products: the kit's fp32 kernel by default, Eigen's bit for bit under
     CHECK(product == eigen);
   }
 }
+
+TEST_CASE("products: a right operand written block by block gives the stored operand's product, bit for bit") {
+  // product_generated_b (Conv1d's unfolded input) against product() on the same B stored whole: in fp32 on the
+  // kit's kernel, in bf16, and on Eigen's (where B is written whole first), over panel edges and depth blocks.
+  const auto fill_from = [](const Mat& B, int* calls) {
+    return [&B, calls](std::size_t j0, std::size_t cols, float* dst, std::size_t ld) {
+      ++*calls;
+      for (Eigen::Index p = 0; p < B.rows(); ++p)
+        for (std::size_t j = 0; j < cols; ++j) dst[static_cast<std::size_t>(p) * ld + j] = B(p, Eigen::Index(j0 + j));
+    };
+  };
+  const auto check_all = [&](const char* what, bool kit_kernel) {
+    int cases = 0;
+    for (Eigen::Index m : {1, 8, 13, 130})
+      for (Eigen::Index n : {1, 47, 48, 49, 145})
+        for (Eigen::Index k : {1, 17, 91, 300})
+          for (bool accumulate : {false, true}) {
+            const Mat A = random_matrix(m, k, 40 + m), B = random_matrix(k, n, 50 + n), C0 = random_matrix(m, n, 60);
+            Mat stored = C0, generated = C0;
+            nn::detail::product<nn::detail::Op::none, nn::detail::Op::none>(stored, A, B, accumulate);
+            std::vector<float, Eigen::aligned_allocator<float>> whole;
+            int calls = 0;
+            const bool kept = nn::detail::product_generated_b(generated, A, fill_from(B, &calls), whole, accumulate);
+            INFO(what << ": m " << m << " n " << n << " k " << k << " accumulate " << accumulate);
+            CHECK(generated == stored);
+            const bool blockwise = kit_kernel && (nn::detail::bf16_products<float>() ||
+                                                  nn::detail::eigen_runs_gemm(m, n, k));
+            CHECK(kept == !blockwise);
+            CHECK(calls == (blockwise ? int((n + 47) / 48) : 1));
+            if (kept) CHECK(whole.size() == static_cast<std::size_t>(k * n));
+            ++cases;
+          }
+    CHECK(cases == 160);
+  };
+  check_all("fp32", f32::fp32_kernel_supported());
+  {
+    const nn::EigenFp32Products use_eigen;
+    check_all("fp32 on Eigen's kernel", false);
+  }
+  if (nn::bf16_supported()) {
+    const nn::ProductPrecision bf16(nn::Precision::bf16);
+    check_all("bf16", true);
+  } else {
+    MESSAGE("this CPU has no AVX512_BF16: the bf16 case is left to CPUs that have it");
+  }
+}

@@ -74,6 +74,7 @@ inline float bf16_to_float(std::uint16_t h) {
 struct Scratch {
   Buffer a;
   PanelBuffer panels;
+  std::vector<float, Eigen::aligned_allocator<float>> block;  ///< one 48-column block of a generated B, in float
 };
 inline Scratch& scratch() {
   thread_local Scratch s;
@@ -486,6 +487,38 @@ inline void gemm(std::size_t m, std::size_t n, std::size_t k, const float* a, st
   else
     pack_panel_operand(b, ldb, transpose_b, k, n, s.panels);
   gemm_packed(m, n, padded_depth(k), rows->data(), panels->data(), c, ldc, accumulate);
+}
+
+/// C (M, N) (+)= op(A) (M, K) * B where B (K, N) is not stored: `fill(j0, cols, dst, ld)` writes its columns
+/// [j0, j0 + cols) (cols <= 48) in float as K rows of row stride ld. Each 48-column block is written, converted to its
+/// panel and multiplied before the next, so B is never held whole (Conv1d's im2col: only a block of it, in the L2
+/// cache, instead of the whole unfolded input in memory). The same sums as gemm() on the stored B, bit for bit.
+template <class Fill>
+inline void gemm_generated_b(std::size_t m, std::size_t n, std::size_t k, const float* a, std::size_t lda,
+                             bool transpose_a, Fill&& fill, float* c, std::size_t ldc, bool accumulate,
+                             WeightOperand weight = WeightOperand::none) {
+  if (m == 0 || n == 0) return;
+  if (k == 0) {
+    if (!accumulate)
+      for (std::size_t i = 0; i < m; ++i) std::fill(c + i * ldc, c + i * ldc + n, 0.0f);
+    return;
+  }
+  Scratch& s = scratch();
+  WeightCache* cache = active_weight_cache();
+  const Buffer* rows = &s.a;
+  if (cache && weight == WeightOperand::a)
+    rows = &cache->rows(a, lda, !transpose_a, m, k);
+  else
+    pack_rows_operand(a, lda, !transpose_a, m, k, s.a);
+  const std::size_t kp = padded_depth(k);
+  if (s.block.size() < k * panel_width) s.block.resize(k * panel_width);
+  if (s.panels.size() < panel_words(panel_width, kp)) s.panels.resize(panel_words(panel_width, kp));
+  for (std::size_t j0 = 0; j0 < n; j0 += panel_width) {
+    const std::size_t cols = std::min(panel_width, n - j0);
+    fill(j0, cols, s.block.data(), panel_width);
+    panels_from_rows(s.block.data(), panel_width, k, cols, s.panels.data(), kp);  // columns past `cols`: zero
+    gemm_packed(m, cols, kp, rows->data(), s.panels.data(), c + j0, ldc, accumulate);
+  }
 }
 
 /// A weight converted once and multiplied by many left-hand sides: out (B, M) += in (B, D) * L^T, the bf16

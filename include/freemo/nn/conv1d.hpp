@@ -1,12 +1,15 @@
 // Conv1d<In, Out, K, Stride, Padding, Mode>: torch.nn.Conv1d with dilation 1, groups 1 and padding_mode 'zeros' or
 // 'reflect', on (batch, In, length) -> (batch, Out, (length + 2 Padding - K) / Stride + 1).
 // Computed as im2col of the whole batch and ONE matrix product, W (Out, In*K) x cols (In*K, batch*Lout), so large
-// batches run at GEMM speed; the workspace keeps its buffers, so repeated calls of the same size allocate nothing
-// (Eigen's own packing buffers aside).
+// batches run at GEMM speed. On the kit's kernels the forward product unfolds the input 48 columns at a time
+// straight into the block it multiplies (product_generated_b), so the unfolded input (In*K times the input's size)
+// is only written out when a backward needs it, by that backward; the workspace keeps its buffers, so repeated calls
+// of the same size allocate nothing.
 // FreeMo: SeqTranslator1D / ConvNormRelu (src/nets/layers.py L21-136, L894-932) and Audio2Pose
 // (Oct-2021 nets/audio2pose.py).
 #pragma once
 
+#include <algorithm>
 #include <cstddef>
 #include <cstdint>
 #include <string>
@@ -40,8 +43,9 @@ struct Conv1d {
     AlignedVector<T> cols;   ///< (In*K, batch*Lout) row-major: the input gathered under every kernel tap
     AlignedVector<T> out;    ///< (Out, batch*Lout): the product in forward, the gathered output gradient in backward
     AlignedVector<T> gcols;  ///< (In*K, batch*Lout): gradient of cols
-    std::size_t batch = 0, length = 0;  ///< input sizes of the forward that filled cols
-    bool filled = false;
+    std::size_t batch = 0, length = 0;  ///< input sizes of the last forward
+    bool filled = false;                ///< a forward has run (its sizes above)
+    bool cols_ready = false;            ///< cols holds that forward's unfolded input (else backward unfolds it)
   };
 
   /// Output length for an input of `length` (which must satisfy length + 2 Padding >= K).
@@ -75,19 +79,20 @@ struct Conv1d {
     check_input(x);
     const std::size_t B = x.shape()[0], L = x.shape()[2], Lo = output_length(L), N = B * Lo;
     count_flops(2 * static_cast<std::uint64_t>(N) * Out * In * K);  // flops.hpp
-    ws.cols.resize(In * K * N);
     ws.batch = B;
     ws.length = L;
     ws.filled = true;
-    im2col(x.data(), B, L, Lo, ws.cols.data());
 
     detail::ensure_bcl(y, B, Out, Lo);
     if (B != 1) ws.out.resize(Out * N);
     T* r = B == 1 ? y.data() : ws.out.data();  // one batch item: the product already has y's layout
     auto R = matrix_at(r, Out, N);
-    detail::product<detail::Op::none, detail::Op::none>(R, matrix_at(w.params + weight_offset, Out, In * K),
-                                                        matrix_at(ws.cols.data(), In * K, N), false,
-                                                        detail::WeightOperand::a);
+    const T* xp = x.data();
+    const auto unfold = [xp, B, L, Lo](std::size_t j0, std::size_t cols, T* dst, std::size_t ld) {
+      im2col_columns(xp, B, L, Lo, j0, cols, dst, ld);
+    };
+    ws.cols_ready = detail::product_generated_b(R, matrix_at(w.params + weight_offset, Out, In * K), unfold, ws.cols,
+                                                false, detail::WeightOperand::a);
 
     const T* bias = Bias ? w.params + bias_offset : nullptr;
     for (std::size_t b = 0; b < B; ++b)
@@ -108,6 +113,12 @@ struct Conv1d {
         gy.shape()[1] != Out || gy.shape()[2] != Lo)
       throw value_error(type_name() + ": backward needs the workspace of a forward on the input of shape " +
                         shape_string(x.shape()));
+
+    if (!ws.cols_ready) {  // the forward multiplied the unfolded input block by block without keeping it
+      ws.cols.resize(In * K * N);
+      im2col(x.data(), B, L, Lo, ws.cols.data());
+      ws.cols_ready = true;
+    }
 
     // The output gradient in the product's layout (Out, batch*Lout).
     const T* g = gy.data();
@@ -165,26 +176,36 @@ struct Conv1d {
 
   /// cols[(c*K + k), b*Lo + t] = padded x[b, c, t*Stride + k - Padding].
   static void im2col(const T* x, std::size_t B, std::size_t L, std::size_t Lo, T* cols) {
-    const std::size_t N = B * Lo;
+    im2col_columns(x, B, L, Lo, 0, B * Lo, cols, B * Lo);
+  }
+
+  /// The columns [j0, j0 + count) of im2col's matrix, into `dst` with row stride ld: dst[(c*K + k) * ld + n - j0].
+  static void im2col_columns(const T* x, std::size_t B, std::size_t L, std::size_t Lo, std::size_t j0,
+                             std::size_t count, T* dst, std::size_t ld) {
+    if (count == 0) return;
+    const std::size_t j1 = j0 + count;
     const auto sL = static_cast<std::ptrdiff_t>(L);
     for (std::size_t k = 0; k < K; ++k) {
       std::size_t first = 0, last = 0;
       interior(k, L, Lo, first, last);
       for (std::size_t c = 0; c < In; ++c) {
-        T* row = cols + (c * K + k) * N;
-        for (std::size_t b = 0; b < B; ++b) {
+        T* row = dst + (c * K + k) * ld;
+        for (std::size_t b = j0 / Lo; b < B && b * Lo < j1; ++b) {
+          // this item's outputs t in [t0, t1) are the columns b*Lo + t of the block
+          const std::size_t t0 = std::max(j0, b * Lo) - b * Lo, t1 = std::min(j1, (b + 1) * Lo) - b * Lo;
           const T* src = x + (b * In + c) * L;
-          T* dst = row + b * Lo;
-          for (std::size_t t = 0; t < first; ++t)
-            dst[t] = Mode == PadMode::reflect ? src[detail::reflect_index(position(t, k), sL)] : T(0);
+          T* out = row + (b * Lo + t0 - j0);  // out[t - t0]
+          const std::size_t in0 = std::clamp(first, t0, t1), in1 = std::clamp(last, in0, t1);
+          for (std::size_t t = t0; t < in0; ++t)
+            out[t - t0] = Mode == PadMode::reflect ? src[detail::reflect_index(position(t, k), sL)] : T(0);
           if constexpr (Stride == 1) {
-            const T* s = src + (first < last ? first + k - Padding : 0);
-            for (std::size_t t = first; t < last; ++t) dst[t] = s[t - first];
+            const T* s = src + (in0 < in1 ? in0 + k - Padding : 0);
+            for (std::size_t t = in0; t < in1; ++t) out[t - t0] = s[t - in0];
           } else {
-            for (std::size_t t = first; t < last; ++t) dst[t] = src[t * Stride + k - Padding];
+            for (std::size_t t = in0; t < in1; ++t) out[t - t0] = src[t * Stride + k - Padding];
           }
-          for (std::size_t t = last; t < Lo; ++t)
-            dst[t] = Mode == PadMode::reflect ? src[detail::reflect_index(position(t, k), sL)] : T(0);
+          for (std::size_t t = in1; t < t1; ++t)
+            out[t - t0] = Mode == PadMode::reflect ? src[detail::reflect_index(position(t, k), sL)] : T(0);
         }
       }
     }

@@ -287,6 +287,31 @@ inline void gemm(std::size_t m, std::size_t n, std::size_t k, const float* a, st
   gemm_packed(m, n, k, s.a.data(), s.panels.data(), c, ldc, accumulate);
 }
 
+/// C (M, N) (+)= op(A) (M, K) * B where B (K, N) is not stored: `fill(j0, cols, dst, ld)` writes its columns
+/// [j0, j0 + cols) (cols <= 48) as K rows of row stride ld, which is the layout of one panel, so each block is written
+/// straight into the panel it is multiplied from (bf16::gemm_generated_b). The same sums as gemm(), bit for bit.
+template <class Fill>
+inline void gemm_generated_b(std::size_t m, std::size_t n, std::size_t k, const float* a, std::size_t lda,
+                             bool transpose_a, Fill&& fill, float* c, std::size_t ldc, bool accumulate) {
+  if (m == 0 || n == 0) return;
+  if (k == 0) {
+    if (!accumulate)
+      for (std::size_t i = 0; i < m; ++i) std::fill(c + i * ldc, c + i * ldc + n, 0.0f);
+    return;
+  }
+  Scratch& s = scratch();
+  pack_rows_operand(a, lda, !transpose_a, m, k, s.a);
+  if (s.panels.size() < panel_floats(panel_width, k)) s.panels.resize(panel_floats(panel_width, k));
+  float* panel = s.panels.data();
+  for (std::size_t j0 = 0; j0 < n; j0 += panel_width) {
+    const std::size_t cols = std::min(panel_width, n - j0);
+    fill(j0, cols, panel, panel_width);
+    if (cols < panel_width)  // the kernel reads whole panels: the columns past N are zero, as pack_panel_operand's
+      for (std::size_t p = 0; p < k; ++p) std::fill(panel + p * panel_width + cols, panel + (p + 1) * panel_width, 0.0f);
+    gemm_packed(m, cols, k, s.a.data(), panel, c + j0, ldc, accumulate);
+  }
+}
+
 /// A weight packed once and multiplied by many left-hand sides: out (B, M) += in (B, D) * L^T (the per-step
 /// products of a recurrent layer), the counterpart of bf16::Bf16Weight.
 class Fp32Weight {

@@ -145,6 +145,39 @@ void product(CM&& C, const AM& A, const BM& B, bool accumulate,
     run(A.transpose(), B.transpose());
 }
 
+/// C (+)= A B for A (M, K) row-major and B (K, N) generated rather than stored: `fill(j0, cols, dst, ld)` writes
+/// B's columns [j0, j0 + cols) as K rows of row stride ld. The kit's kernels (bf16, and fp32 with AVX-512) take B
+/// one 48-column block at a time (gemm_generated_b); Eigen's product (a double model, EigenFp32Products, no AVX-512,
+/// products too small for a GEMM) needs it whole, so it is written into `whole` (resized to K * N) first. Returns
+/// whether `whole` holds B afterwards. The result is product()'s on the stored B, bit for bit, either way.
+template <class CM, class AM, class Fill, class Store>
+bool product_generated_b(CM&& C, const AM& A, Fill&& fill, Store& whole, bool accumulate,
+                         [[maybe_unused]] WeightOperand weight = WeightOperand::none) {
+  using T = typename std::remove_cvref_t<CM>::Scalar;
+  const auto m = static_cast<std::size_t>(C.rows()), n = static_cast<std::size_t>(C.cols()),
+             k = static_cast<std::size_t>(A.cols());
+  if constexpr (std::is_same_v<T, float>) {
+    if (C.innerStride() == 1 && A.innerStride() == 1) {
+      if (bf16_products<T>()) {
+        bf16::gemm_generated_b(m, n, k, A.data(), static_cast<std::size_t>(A.outerStride()), false, fill, C.data(),
+                               static_cast<std::size_t>(C.outerStride()), accumulate, weight);
+        return false;
+      }
+      if (own_fp32_products() && eigen_runs_gemm(C.rows(), C.cols(), A.cols())) {
+        f32::gemm_generated_b(m, n, k, A.data(), static_cast<std::size_t>(A.outerStride()), false, fill, C.data(),
+                              static_cast<std::size_t>(C.outerStride()), accumulate);
+        return false;
+      }
+    }
+  }
+  whole.resize(k * n);
+  fill(std::size_t{0}, n, whole.data(), n);
+  using Stored = Eigen::Map<const Eigen::Matrix<T, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>;
+  product<Op::none, Op::none>(C, A, Stored(whole.data(), static_cast<Eigen::Index>(k), static_cast<Eigen::Index>(n)),
+                              accumulate, weight);
+  return true;
+}
+
 /// A weight multiplied by many small left-hand sides in a time loop, packed once per call in the precision of the
 /// call: Eigen's panel format (PackedWeight) for fp32 or double, the bf16 layout (Bf16Weight) for bf16.
 template <class T>
