@@ -12,6 +12,7 @@
 #include <algorithm>
 #include <cstddef>
 #include <cstdint>
+#include <cstring>
 #include <string>
 #include <vector>
 
@@ -200,7 +201,7 @@ struct Conv1d {
             out[t - t0] = Mode == PadMode::reflect ? src[detail::reflect_index(position(t, k), sL)] : T(0);
           if constexpr (Stride == 1) {
             const T* s = src + (in0 < in1 ? in0 + k - Padding : 0);
-            for (std::size_t t = in0; t < in1; ++t) out[t - t0] = s[t - in0];
+            if (in1 > in0) std::memcpy(out + (in0 - t0), s, (in1 - in0) * sizeof(T));  // short rows: memcpy beats a vector loop's set-up
           } else {
             for (std::size_t t = in0; t < in1; ++t) out[t - t0] = src[t * Stride + k - Padding];
           }

@@ -72,7 +72,10 @@ struct ReflectionPad1d {
     for (std::size_t r = 0; r < B * C; ++r) {
       const T* src = x.data() + r * L;
       T* dst = y.data() + r * Lo;
-      for (std::size_t j = 0; j < Lo; ++j)
+      for (std::size_t j = 0; j < Left; ++j)
+        dst[j] = src[detail::reflect_index(static_cast<std::ptrdiff_t>(j) - static_cast<std::ptrdiff_t>(Left), sL)];
+      for (std::size_t i = 0; i < L; ++i) dst[Left + i] = src[i];  // the row itself
+      for (std::size_t j = Left + L; j < Lo; ++j)
         dst[j] = src[detail::reflect_index(static_cast<std::ptrdiff_t>(j) - static_cast<std::ptrdiff_t>(Left), sL)];
     }
   }

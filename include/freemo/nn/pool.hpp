@@ -43,12 +43,21 @@ struct AvgPool1d {
     for (std::size_t r = 0; r < B * C; ++r) {
       const T* src = x.data() + r * L;
       T* dst = y.data() + r * Lo;
-      for (std::size_t t = 0; t < Lo; ++t) {
-        std::size_t lo = 0, hi = 0;
-        window(t, L, lo, hi);
-        T s = T(0);
-        for (std::size_t i = lo; i < hi; ++i) s += src[i];
-        dst[t] = s * inv;
+      if constexpr (Padding == 0) {  // every window inside the row: K values from t * Stride, summed in order
+        for (std::size_t t = 0; t < Lo; ++t) {
+          const T* w = src + t * Stride;
+          T s = T(0);
+          for (std::size_t i = 0; i < K; ++i) s += w[i];
+          dst[t] = s * inv;
+        }
+      } else {
+        for (std::size_t t = 0; t < Lo; ++t) {
+          std::size_t lo = 0, hi = 0;
+          window(t, L, lo, hi);
+          T s = T(0);
+          for (std::size_t i = lo; i < hi; ++i) s += src[i];
+          dst[t] = s * inv;
+        }
       }
     }
   }
