@@ -81,6 +81,12 @@ inline Scratch& scratch() {
   return s;
 }
 
+/// A product of depth 0 (this header's and fp32_gemm.hpp's): C = 0, or C as it is when accumulating.
+inline void product_of_no_depth(std::size_t m, std::size_t n, float* c, std::size_t ldc, bool accumulate) {
+  if (!accumulate)
+    for (std::size_t i = 0; i < m; ++i) std::fill(c + i * ldc, c + i * ldc + n, 0.0f);
+}
+
 #if FREEMO_HAVE_BF16_KERNELS
 
 // GCC 12's AVX-512 intrinsics fill unused lanes with `_mm*_undefined_*()` (`__m256 y = y;`), which -Wuninitialized
@@ -333,8 +339,7 @@ FREEMO_BF16_TARGET inline void gemm_packed(std::size_t m, std::size_t n, std::si
                                            const std::uint32_t* b, float* c, std::size_t ldc, bool accumulate) {
   if (m == 0 || n == 0) return;
   if (kp == 0) {
-    if (!accumulate)
-      for (std::size_t i = 0; i < m; ++i) std::fill(c + i * ldc, c + i * ldc + n, 0.0f);
+    product_of_no_depth(m, n, c, ldc, accumulate);
     return;
   }
   const std::size_t pairs = kp / 2;
@@ -462,6 +467,16 @@ class UseWeightCache {
 /// Which operand of a product is a layer's weight (taken from the active weight cache when there is one).
 enum class WeightOperand { none, a, b };
 
+/// op(A) (M, K) as the kernel's bf16 rows: the active WeightCache's copy when A is the weight, else packed into the
+/// thread's scratch.
+inline const Buffer& left_operand(const float* a, std::size_t lda, bool transpose_a, std::size_t m, std::size_t k,
+                                  WeightOperand weight, Scratch& s) {
+  WeightCache* cache = active_weight_cache();
+  if (cache && weight == WeightOperand::a) return cache->rows(a, lda, !transpose_a, m, k);
+  pack_rows_operand(a, lda, !transpose_a, m, k, s.a);
+  return s.a;
+}
+
 /// C (M, N) (+)= op(A) (M, K) * op(B) (K, N), all float row-major with row strides lda, ldb, ldc; op transposes the
 /// stored matrix when its flag is set (A stored (K, M), B stored (N, K)). Operands rounded to bf16, float sums.
 /// `weight` names the operand that is a weight, converted once by the active WeightCache if there is one.
@@ -470,18 +485,13 @@ inline void gemm(std::size_t m, std::size_t n, std::size_t k, const float* a, st
                  WeightOperand weight = WeightOperand::none) {
   if (m == 0 || n == 0) return;
   if (k == 0) {
-    if (!accumulate)
-      for (std::size_t i = 0; i < m; ++i) std::fill(c + i * ldc, c + i * ldc + n, 0.0f);
+    product_of_no_depth(m, n, c, ldc, accumulate);
     return;
   }
   Scratch& s = scratch();
   WeightCache* cache = active_weight_cache();
-  const Buffer* rows = &s.a;
+  const Buffer* rows = &left_operand(a, lda, transpose_a, m, k, weight, s);
   const PanelBuffer* panels = &s.panels;
-  if (cache && weight == WeightOperand::a)
-    rows = &cache->rows(a, lda, !transpose_a, m, k);
-  else
-    pack_rows_operand(a, lda, !transpose_a, m, k, s.a);
   if (cache && weight == WeightOperand::b)
     panels = &cache->panels(b, ldb, transpose_b, k, n);
   else
@@ -499,17 +509,11 @@ inline void gemm_generated_b(std::size_t m, std::size_t n, std::size_t k, const 
                              WeightOperand weight = WeightOperand::none) {
   if (m == 0 || n == 0) return;
   if (k == 0) {
-    if (!accumulate)
-      for (std::size_t i = 0; i < m; ++i) std::fill(c + i * ldc, c + i * ldc + n, 0.0f);
+    product_of_no_depth(m, n, c, ldc, accumulate);
     return;
   }
   Scratch& s = scratch();
-  WeightCache* cache = active_weight_cache();
-  const Buffer* rows = &s.a;
-  if (cache && weight == WeightOperand::a)
-    rows = &cache->rows(a, lda, !transpose_a, m, k);
-  else
-    pack_rows_operand(a, lda, !transpose_a, m, k, s.a);
+  const Buffer* rows = &left_operand(a, lda, transpose_a, m, k, weight, s);
   const std::size_t kp = padded_depth(k);
   if (s.block.size() < k * panel_width) s.block.resize(k * panel_width);
   if (s.panels.size() < panel_words(panel_width, kp)) s.panels.resize(panel_words(panel_width, kp));

@@ -200,8 +200,8 @@ struct Conv1d {
           for (std::size_t t = t0; t < in0; ++t)
             out[t - t0] = Mode == PadMode::reflect ? src[detail::reflect_index(position(t, k), sL)] : T(0);
           if constexpr (Stride == 1) {
-            const T* s = src + (in0 < in1 ? in0 + k - Padding : 0);
-            if (in1 > in0) std::memcpy(out + (in0 - t0), s, (in1 - in0) * sizeof(T));  // short rows: memcpy beats a vector loop's set-up
+            // rows are short (tens of values): memcpy beats the set-up of a vectorised loop
+            if (in1 > in0) std::memcpy(out + (in0 - t0), src + (in0 + k - Padding), (in1 - in0) * sizeof(T));
           } else {
             for (std::size_t t = in0; t < in1; ++t) out[t - t0] = src[t * Stride + k - Padding];
           }

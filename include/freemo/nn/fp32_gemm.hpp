@@ -222,8 +222,7 @@ FREEMO_F32_TARGET inline void gemm_packed(std::size_t m, std::size_t n, std::siz
                                           float* c, std::size_t ldc, bool accumulate) {
   if (m == 0 || n == 0) return;
   if (k == 0) {
-    if (!accumulate)
-      for (std::size_t i = 0; i < m; ++i) std::fill(c + i * ldc, c + i * ldc + n, 0.0f);
+    bf16::product_of_no_depth(m, n, c, ldc, accumulate);
     return;
   }
   // A block of C's rows (row_block rows) is finished over all depths before the next: its partial sums stay in the
@@ -295,8 +294,7 @@ inline void gemm_generated_b(std::size_t m, std::size_t n, std::size_t k, const 
                              bool transpose_a, Fill&& fill, float* c, std::size_t ldc, bool accumulate) {
   if (m == 0 || n == 0) return;
   if (k == 0) {
-    if (!accumulate)
-      for (std::size_t i = 0; i < m; ++i) std::fill(c + i * ldc, c + i * ldc + n, 0.0f);
+    bf16::product_of_no_depth(m, n, c, ldc, accumulate);
     return;
   }
   Scratch& s = scratch();
@@ -307,7 +305,8 @@ inline void gemm_generated_b(std::size_t m, std::size_t n, std::size_t k, const 
     const std::size_t cols = std::min(panel_width, n - j0);
     fill(j0, cols, panel, panel_width);
     if (cols < panel_width)  // the kernel reads whole panels: the columns past N are zero, as pack_panel_operand's
-      for (std::size_t p = 0; p < k; ++p) std::fill(panel + p * panel_width + cols, panel + (p + 1) * panel_width, 0.0f);
+      for (std::size_t p = 0; p < k; ++p)
+        std::fill(panel + p * panel_width + cols, panel + (p + 1) * panel_width, 0.0f);
     gemm_packed(m, cols, k, s.a.data(), panel, c + j0, ldc, accumulate);
   }
 }
