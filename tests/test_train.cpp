@@ -280,6 +280,36 @@ TEST_CASE("without the VAE (latent = false) the posterior stays as initialised a
   CHECK(changed_elsewhere > 1000);
 }
 
+TEST_CASE("bf16 training: TrainOptions::fp32_forward reaches the forward of every shard") {
+  if (!nn::bf16_supported()) {
+    CHECK_THROWS_AS(nn::require_precision(nn::Precision::bf16), value_error);
+    return;
+  }
+  // A step's loss terms come from its forward alone (the update follows them), so with every forward kept in fp32
+  // the first step of a bf16 run reports the fp32 run's terms exactly; with the default selection it does not.
+  const Fp32Parts all{ModelPart::encoder, ModelPart::posterior, ModelPart::latent_decoder, ModelPart::decoder,
+                      ModelPart::rhythm};
+  for (const std::size_t shards : {std::size_t{1}, std::size_t{2}}) {
+    CAPTURE(shards);
+    auto first_step = [&](nn::Precision p, Fp32Parts keep) {
+      Parameters<TinyFreeMo> model(TinyFreeMo{}, 3);
+      TrainOptions o = tiny_options(2, shards);
+      o.precision = p;
+      o.fp32_forward = keep;
+      Trainer<TinyFreeMo> t(model, data(), o);
+      return t.step();
+    };
+    const StepReport fp32 = first_step(nn::Precision::fp32, {});
+    const StepReport kept = first_step(nn::Precision::bf16, all);
+    CHECK(kept.trans.total == fp32.trans.total);
+    CHECK(kept.zero.total == fp32.zero.total);
+    CHECK(kept.zero.vae == fp32.zero.vae);
+    const StepReport partly = first_step(nn::Precision::bf16, default_fp32_forward);
+    CHECK(partly.zero.vae == fp32.zero.vae);  // L0 reads only the encoder's and the posterior's outputs
+    CHECK(partly.zero.rec != fp32.zero.rec);  // the decoder ran in bf16
+  }
+}
+
 TEST_CASE("a resumed run ends at the uninterrupted run's model") {
   const int total = 5;  // crosses an epoch boundary (2 steps an epoch at batch 4)
   const auto straight = train_steps(2, 0, total);

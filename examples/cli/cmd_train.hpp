@@ -39,6 +39,7 @@ namespace train_cli {
 
 struct Settings {
   std::string manifest, preset = "small", output, log, losses = "paper", speaker, precision = "fp32";
+  std::string fp32_forward = model::default_fp32_forward.names();  ///< bf16 runs: the forwards kept in fp32
   std::uint64_t steps = 50000, seed = 1, validate_every = 500, checkpoint_every = 1000;
   // shards: a fixed default (not one from the core count), so the default result is the same on every machine; 1 is
   // what the former default, half the threads rounded up, gave on one or two cores (the bundled model's run).
@@ -73,7 +74,10 @@ inline std::map<std::string, std::string> run_metadata(const Settings& s, std::s
   if (s.mask_missing) m["train.mask_missing"] = "1";
   if (s.label_scale > 0) m["train.label_scale"] = num(s.label_scale);
   if (s.anneal_decay >= 0) m["train.anneal_decay"] = num(s.anneal_decay);
-  if (s.precision != "fp32") m["train.precision"] = s.precision;
+  if (s.precision != "fp32") {
+    m["train.precision"] = s.precision;
+    m["train.fp32_forward"] = model::Fp32Parts::parse(s.fp32_forward).names();
+  }
   return m;
 }
 
@@ -130,6 +134,16 @@ inline void adopt_run_options(Settings& s, const std::map<std::string, std::stri
     throw value_error("--resume: --precision differs from the run in '" + path + "' (" + stored_precision +
                       "); leave it out to continue that run");
   s.precision = stored_precision;
+  // The forwards a bf16 run keeps in fp32 (bf16 runs written before the setting existed kept none).
+  if (stored_precision == "bf16") {
+    const auto it = meta.find("train.fp32_forward");
+    const std::string stored = it != meta.end() ? it->second : std::string("none");
+    if (s.cmd->count("--fp32-forward") &&
+        model::Fp32Parts::parse(s.fp32_forward) != model::Fp32Parts::parse(stored))
+      throw value_error("--resume: --fp32-forward differs from the run in '" + path + "' (" + stored +
+                        "); leave it out to continue that run");
+    s.fp32_forward = stored;
+  }
   if (!meta.count("train.anneal_decay") && s.cmd->count("--anneal-decay"))
     throw value_error("--resume: --anneal-decay differs from the run in '" + path + "' (the losses' own schedule)");
   auto p = meta.find("freemo.preset");
@@ -150,6 +164,9 @@ inline model::TrainOptions train_options(const Settings& s) {
   topt.shards = s.shards;
   topt.lr = s.lr;
   topt.precision = nn::parse_precision(s.precision);
+  if (s.cmd && s.cmd->count("--fp32-forward") && s.precision != "bf16")
+    throw value_error("train: --fp32-forward applies to --precision bf16 runs (this one runs in " + s.precision + ")");
+  topt.fp32_forward = model::Fp32Parts::parse(s.fp32_forward);
   if (s.losses == "head") {
     topt.loss = model::head_loss_options();
     topt.lr_step = 0;  // HEAD: no schedule
@@ -500,6 +517,18 @@ inline Command add_train(CLI::App& app) {
   cmd->add_option("--precision", s->precision,
                   "Matrix products in fp32 or bf16 (bfloat16 operands, float sums and weights; needs AVX512_BF16)")
       ->check(CLI::IsMember({"fp32", "bf16"}));
+  cmd->add_option("--fp32-forward", s->fp32_forward,
+                  "With --precision bf16: the parts whose forward products stay fp32, comma-separated from encoder, "
+                  "posterior, latent_decoder, decoder, rhythm, or none (default encoder,posterior: the two that form "
+                  "and read the transition tau = e_i - e_{i-1}, whose outputs the c = 0 loss drives to zero)")
+      ->check([](const std::string& text) {
+        try {
+          (void)model::Fp32Parts::parse(text);
+          return std::string();
+        } catch (const std::exception& e) {
+          return std::string(e.what());
+        }
+      });
   cmd->add_option("--losses", s->losses, "Loss weights: paper (the paper-era defaults) or head (the official HEAD)");
   cmd->add_option("--stride", s->stride, "Frames between window starts (official 1)")->check(whole_number(1));
   cmd->add_option("--speaker", s->speaker, "auto_label thresholds for clips without speaker=<name>");

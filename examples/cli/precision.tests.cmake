@@ -6,6 +6,9 @@
 #   cli.precision.generate_*          the bf16-trained file generates in fp32 and the fp32-trained file (train.tests.cmake)
 #                                     in bf16: a model trained in either precision runs in either
 #   cli.precision.unknown             --precision fp16 is refused by name
+#   cli.precision.fp32_forward_*      the bf16 run records the forwards it kept in fp32 (the default
+#                                     encoder,posterior; `none` when asked), resuming with other ones is refused, an
+#                                     unknown part and the option on an fp32 run are refused with the reason
 # On a CPU without AVX512_BF16 every bf16 run must stop with the kit's message instead; the tests accept that outcome
 # (and only that one) there.
 set(_fx "${FREEMO_SOURCE_DIR}/tests/fixtures")
@@ -31,7 +34,8 @@ set_tests_properties(cli.precision.resume_other.message PROPERTIES FIXTURES_REQU
 add_test(NAME cli.precision.resume_kept COMMAND ${FREEMO_CLI} train --resume --steps 3 --threads 1 --no-progress
                                                 -o ${_dir}/bf16.freemo)
 set_tests_properties(cli.precision.resume_kept PROPERTIES FIXTURES_REQUIRED cli_bf16 FIXTURES_SETUP cli_bf16_resumed
-                     DEPENDS "cli.precision.recorded;cli.precision.resume_other;cli.precision.resume_other.message"
+                     DEPENDS "cli.precision.recorded;cli.precision.resume_other;cli.precision.resume_other.message;\
+cli.precision.fp32_forward_recorded;cli.precision.fp32_forward_resume_other"
                      PASS_REGULAR_EXPRESSION "wrote [^\n]*bf16\\.freemo \\(step 3\\)|${_no_bf16}|cannot read|no such")
 add_test(NAME cli.precision.generate_fp32_from_bf16 COMMAND ${FREEMO_CLI} generate ${_fx}/audio/speech_a.wav
                                                             --model ${_dir}/bf16.freemo --samples 2
@@ -46,3 +50,27 @@ set_tests_properties(cli.precision.generate_bf16 PROPERTIES FIXTURES_REQUIRED cl
 add_test(NAME cli.precision.unknown COMMAND ${FREEMO_CLI} generate ${_fx}/audio/speech_a.wav --precision fp16
                                             -o ${_dir}/x.npy)
 set_tests_properties(cli.precision.unknown PROPERTIES PASS_REGULAR_EXPRESSION "--precision: fp16 not in \\{fp32,bf16\\}")
+
+add_test(NAME cli.precision.fp32_forward_recorded COMMAND ${FREEMO_CLI} inspect ${_dir}/bf16.freemo)
+set_tests_properties(cli.precision.fp32_forward_recorded PROPERTIES FIXTURES_REQUIRED cli_bf16
+                     PASS_REGULAR_EXPRESSION "train\\.fp32_forward = encoder,posterior|cannot read|no such file")
+add_test(NAME cli.precision.fp32_forward_resume_other COMMAND ${FREEMO_CLI} train --resume --steps 3
+                                                              --fp32-forward none --no-progress -o ${_dir}/bf16.freemo)
+set_tests_properties(cli.precision.fp32_forward_resume_other PROPERTIES FIXTURES_REQUIRED cli_bf16
+                     PASS_REGULAR_EXPRESSION
+                     "--fp32-forward differs from the run in [^\n]*\\(encoder,posterior\\)|cannot read|no such")
+add_test(NAME cli.precision.fp32_forward_none COMMAND ${FREEMO_CLI} train ${_common} --steps 1 --precision bf16
+                                                      --fp32-forward none -o ${_dir}/bf16_none.freemo)
+set_tests_properties(cli.precision.fp32_forward_none PROPERTIES FIXTURES_SETUP cli_bf16_none
+                     PASS_REGULAR_EXPRESSION "wrote [^\n]*bf16_none\\.freemo \\(step 1\\)|${_no_bf16}")
+add_test(NAME cli.precision.fp32_forward_none_recorded COMMAND ${FREEMO_CLI} inspect ${_dir}/bf16_none.freemo)
+set_tests_properties(cli.precision.fp32_forward_none_recorded PROPERTIES FIXTURES_REQUIRED cli_bf16_none
+                     PASS_REGULAR_EXPRESSION "train\\.fp32_forward = none|cannot read|no such file")
+add_test(NAME cli.precision.fp32_forward_unknown COMMAND ${FREEMO_CLI} train ${_common} --steps 1 --precision bf16
+                                                         --fp32-forward encoder,lstm -o ${_dir}/never.freemo)
+set_tests_properties(cli.precision.fp32_forward_unknown PROPERTIES
+                     PASS_REGULAR_EXPRESSION "--fp32-forward: fp32 parts: 'lstm' in 'encoder,lstm' is not a part")
+add_test(NAME cli.precision.fp32_forward_needs_bf16 COMMAND ${FREEMO_CLI} train ${_common} --steps 1
+                                                            --fp32-forward encoder -o ${_dir}/never.freemo)
+set_tests_properties(cli.precision.fp32_forward_needs_bf16 PROPERTIES
+                     PASS_REGULAR_EXPRESSION "--fp32-forward applies to --precision bf16 runs \\(this one runs in fp32\\)")

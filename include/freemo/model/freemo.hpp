@@ -25,10 +25,12 @@
 #include "freemo/core/error.hpp"
 #include "freemo/core/random.hpp"
 #include "freemo/model/branches.hpp"
+#include "freemo/model/fp32_parts.hpp"
 #include "freemo/model/losses.hpp"
 #include "freemo/nn/loss.hpp"
 #include "freemo/nn/model.hpp"
 #include "freemo/nn/parameter_store.hpp"
+#include "freemo/nn/precision.hpp"
 
 namespace freemo::model {
 
@@ -37,6 +39,8 @@ namespace freemo::model {
 /// M_i (B, A, La; needed in zero mode) and the reparameterisation noise eps (B, L) (empty: drawn from ctx.seed).
 /// `latent = false` trains the model with its VAE removed (the deterministic regression baseline of paper Table 1):
 /// z = 0 in trans windows too and no L_vae in either mode, so the posterior gets no gradient.
+/// `fp32_forward`: the parts whose forward products stay fp32 when the calling thread's products are bf16
+/// (model/fp32_parts.hpp: the motion encoder and the posterior unless told otherwise).
 template <class T>
 struct Window {
   Tensor<T> history;
@@ -45,7 +49,8 @@ struct Window {
   Tensor<T> audio;
   Tensor<T> noise;
   bool latent = true;
-  Tensor<T> history_confidence{};  ///< last, so {history, future, confidence, audio, noise} still initialises a Window
+  Tensor<T> history_confidence{};  ///< after these, so {history, future, confidence, audio, noise} still initialises
+  Fp32Parts fp32_forward = default_fp32_forward;
 };
 
 /// What a training forward produced.
@@ -345,11 +350,20 @@ struct FreeMo {
     const auto& dec = pose.decoder;
     const auto& gr = rhythm.generator;
 
-    enc.forward(ctx.child(0), enc_w(w), in.history, out.e_history, ws.enc_his);
-    enc.forward(ctx.child(1), enc_w(w), in.future, out.e_future, ws.enc_fut);
+    // Each part's forward runs in its product precision (Window::fp32_forward, model/fp32_parts.hpp).
+    const auto in_precision = [&in](ModelPart part, auto&& forward) {
+      const nn::ProductPrecision products(precision_of(part, in.fp32_forward));
+      forward();
+    };
+    in_precision(ModelPart::encoder, [&] {
+      enc.forward(ctx.child(0), enc_w(w), in.history, out.e_history, ws.enc_his);
+      enc.forward(ctx.child(1), enc_w(w), in.future, out.e_future, ws.enc_fut);
+    });
     detail::take_columns(out.e_history, content_dim, style_dim, ws.his_style);
     detail::take_columns(out.e_future, content_dim, style_dim, ws.fut_style);
-    post.forward(ctx.child(2), post_w(w), ws.his_style, ws.fut_style, out.mu, out.logvar, ws.post);
+    in_precision(ModelPart::posterior, [&] {
+      post.forward(ctx.child(2), post_w(w), ws.his_style, ws.fut_style, out.mu, out.logvar, ws.post);
+    });
     if (trans && in.latent) {
       if (in.noise.dimension() != 0 && in.noise.size() != 0) {
         require_same_shape(who, "noise", in.noise, "mu", out.mu);
@@ -364,25 +378,36 @@ struct FreeMo {
       ensure_shape_like(out.z, out.mu);
       out.z.fill(T(0));
     }
-    lat.forward(ctx.child(4), lat_w(w), out.z, out.e_history, ws.code, ws.lat);
-    dec.forward(ctx.child(5), dec_w(w), ws.code, steps, out.pose_prediction, ws.dec);
+    in_precision(ModelPart::latent_decoder,
+                 [&] { lat.forward(ctx.child(4), lat_w(w), out.z, out.e_history, ws.code, ws.lat); });
+    in_precision(ModelPart::decoder,
+                 [&] { dec.forward(ctx.child(5), dec_w(w), ws.code, steps, out.pose_prediction, ws.dec); });
     require_same_shape(who, "decoder output", out.pose_prediction, "future", in.future);
     if (!trans) {
       if (in.audio.dimension() != 3 || in.audio.shape()[0] != B || in.audio.shape()[1] != audio_dim)
         require_shape(who, "audio", in.audio, {B, audio_dim, 0});
       if (!detail::holds_values(out.rhythm) && detail::holds_values(out.rhythm_memory))
         std::swap(out.rhythm, out.rhythm_memory);
-      gr.forward(ctx.child(6), gr_w(w), in.audio, out.rhythm, ws.gr);
+      in_precision(ModelPart::rhythm, [&] { gr.forward(ctx.child(6), gr_w(w), in.audio, out.rhythm, ws.gr); });
       require_same_shape(who, "rhythm output", out.rhythm, "future", in.future);
       fusion.forward(out.pose_prediction, out.rhythm, out.prediction);
     } else {
       out.prediction = out.pose_prediction;
       if (detail::holds_values(out.rhythm)) std::swap(out.rhythm, out.rhythm_memory);  // empty, memory kept
     }
-    lat.reconstruct(ctx.child(7), lat_w(w), out.e_history, ws.code_rh, ws.lat_rh);
-    dec.forward(ctx.child(8), dec_w(w), ws.code_rh, in.history.shape()[2], out.recon_history, ws.dec_rh);
-    lat.reconstruct(ctx.child(9), lat_w(w), out.e_future, ws.code_rf, ws.lat_rf);
-    dec.forward(ctx.child(10), dec_w(w), ws.code_rf, steps, out.recon_future, ws.dec_rf);
+    in_precision(ModelPart::latent_decoder, [&] {
+      lat.reconstruct(ctx.child(7), lat_w(w), out.e_history, ws.code_rh, ws.lat_rh);
+      lat.reconstruct(ctx.child(9), lat_w(w), out.e_future, ws.code_rf, ws.lat_rf);
+    });
+    in_precision(ModelPart::decoder, [&] {
+      dec.forward(ctx.child(8), dec_w(w), ws.code_rh, in.history.shape()[2], out.recon_history, ws.dec_rh);
+      dec.forward(ctx.child(10), dec_w(w), ws.code_rf, steps, out.recon_future, ws.dec_rf);
+    });
+  }
+
+  /// The product precision of `part`'s forward: fp32 when `fp32_forward` holds it, else the calling thread's.
+  static nn::Precision precision_of(ModelPart part, Fp32Parts fp32_forward) {
+    return fp32_forward.contains(part) ? nn::Precision::fp32 : nn::product_precision();
   }
 
   /// Phase 2, for a prior without parameters: it needs none of the model's.

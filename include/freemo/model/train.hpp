@@ -70,6 +70,8 @@ struct TrainOptions {
   /// The precision of the layers' matrix products (nn/precision.hpp); parameters, gradients and the optimiser's
   /// state stay in the model's scalar type either way (fp32 master weights under bf16).
   nn::Precision precision = nn::Precision::fp32;
+  /// Under bf16: the parts whose forward products stay fp32 (model/fp32_parts.hpp; Window::fp32_forward).
+  Fp32Parts fp32_forward = default_fp32_forward;
 
   void validate() const {
     if (batch == 0) throw value_error("TrainOptions: batch must be positive");
@@ -421,6 +423,7 @@ class Trainer {
     whole.history_confidence = batch.pre_conf;
     whole.audio = batch.audio;
     whole.latent = opt_.latent;
+    whole.fp32_forward = opt_.fp32_forward;
     if (mode == Mode::trans && opt_.latent) {
       Rng rng(train_detail::derive(opt_.seed, k, 0x4e4f4953ULL /* "NOIS" */));
       ensure_shape(whole.noise, {B, Net::latent_dim});
@@ -443,6 +446,7 @@ class Trainer {
       train_detail::rows_into(whole.audio, a, b, w.audio);
       train_detail::rows_into(whole.noise, a, b, w.noise);
       w.latent = whole.latent;
+      w.fp32_forward = whole.fp32_forward;
     }
   }
 
