@@ -7,10 +7,15 @@
 //   TrainStep/B64+64/<p>                one training step: zero the gradients, objective(trans, 64 windows) +
 //                                       objective(zero, 64 windows), both accumulating, clip_grad_norm(5), one Adam
 //                                       step (lr 1e-4, the official trainer's optimiser), training mode (Dropout on
-//                                       in G_r).
+//                                       in G_r). In bf16 the encoder's and the posterior's forwards keep fp32
+//                                       products, as `freemo train --precision bf16` does (model/fp32_parts.hpp).
+//   TrainStep/B64+64/bf16/none-kept     the same with every product in bf16 (--fp32-forward none): what keeping
+//                                       those forwards in fp32 costs.
 //   TrainerStep/B64+64/<p>/threads:N    the same step through freemo::model::Trainer (model/train.hpp) with N threads
 //                                       (one shard per mode: the c = 1 and c = 0 batches in parallel at N = 2); wall
 //                                       time.
+//   TrainerStep/B64+64/<p>/threads:2/shards:2  two threads, each mode's batch in two shards of 32 windows: each
+//                                       thread runs one shard of each mode (`freemo train --threads 2 --shards 2`).
 //   Peak/GEMM/<p>                       this machine's matrix-product peak in each precision, for the rooflines: a
 //                                       (1024 x 1024) x (1024 x 1024) product by the layers' kernel on operands
 //                                       packed beforehand: the kit's fp32 kernel (Eigen's on a CPU without
@@ -71,7 +76,7 @@ struct TrainCase {
   Net::Workspace ws_trans, ws_zero;
   freemo::optim::Adam<float> adam{freemo::optim::AdamOptions{1e-4}};
   std::uint64_t step = 0;
-  double flops = 0;
+  double flops = 0, fp32_flops = 0;
 };
 
 void train_step(Parameters<Net>& model, TrainCase& c, const LossOptions& opt) {
@@ -84,26 +89,31 @@ void train_step(Parameters<Net>& model, TrainCase& c, const LossOptions& opt) {
   c.adam.step(model);
 }
 
-void BM_TrainStep(benchmark::State& state, std::size_t batch, Precision precision) {
+/// `kept`: the forwards that keep fp32 products when `precision` is bf16 (Window::fp32_forward).
+void BM_TrainStep(benchmark::State& state, std::size_t batch, Precision precision, Fp32Parts kept) {
   auto& model = fb::shared_model<Net>(kModel);
   const freemo::nn::ProductPrecision scope(precision);
-  static std::unique_ptr<TrainCase> cases[2];
-  auto& c = cases[precision == Precision::bf16];
+  static std::unique_ptr<TrainCase> cases[3];  // fp32, bf16 keeping `kept`, bf16 keeping none
+  auto& c = cases[precision == Precision::fp32 ? 0 : kept.empty() ? 2 : 1];
   const LossOptions opt = paper_loss_options();
   if (!c) {
     c = std::make_unique<TrainCase>();
     c->trans = fb::detail::random_window<Net>(sizes(precision), batch, 21);
     c->zero = fb::detail::random_window<Net>(sizes(precision), batch, 31);
+    c->trans.fp32_forward = c->zero.fp32_forward = kept;
     const freemo::nn::FlopCounter counter;  // warm-up: sizes the workspaces and the optimiser state
     train_step(model, *c, opt);
     c->flops = 3.0 * static_cast<double>(counter.flops());
+    c->fp32_flops = fb::detail::fp32_share(sizes(precision), counter);
   }
   for (auto _ : state) {
     train_step(model, *c, opt);
     benchmark::DoNotOptimize(model.parameters().data());
     benchmark::ClobberMemory();
   }
-  fb::detail::set_counters(state, fb::detail::per_call<Net>(c->flops, 2.0 * static_cast<double>(batch)));
+  auto pc = fb::detail::per_call<Net>(c->flops, 2.0 * static_cast<double>(batch));
+  pc.fp32_flops = c->fp32_flops;
+  fb::detail::set_counters(state, pc);
 }
 
 // Case names are the ones bench/peer_pytorch_model.py uses; the last part is the precision of the products.
@@ -122,11 +132,16 @@ void register_all() {
                                               "/B64" + tag,
                                   sizes(p), m);
     benchmark::RegisterBenchmark(("TrainStep/B64+64" + tag).c_str(),
-                                 [=](benchmark::State& s) { BM_TrainStep(s, 64, p); })
+                                 [=](benchmark::State& s) { BM_TrainStep(s, 64, p, default_fp32_forward); })
         ->Unit(benchmark::kMillisecond);
+    if (p == Precision::bf16)
+      benchmark::RegisterBenchmark("TrainStep/B64+64/bf16/none-kept",
+                                   [=](benchmark::State& s) { BM_TrainStep(s, 64, p, Fp32Parts{}); })
+          ->Unit(benchmark::kMillisecond);
     for (std::size_t t : {std::size_t{1}, std::size_t{2}})
       fb::register_train_step<Net>(kModel, "TrainerStep/B64+64" + tag + "/threads:" + std::to_string(t), sizes(p),
-                                   t);
+                                   t, 1);
+    fb::register_train_step<Net>(kModel, "TrainerStep/B64+64" + tag + "/threads:2/shards:2", sizes(p), 2, 2);
     fb::register_gemm_peak(p);
   }
   fb::register_read_bandwidth();

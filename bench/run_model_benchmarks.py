@@ -29,6 +29,8 @@ precision (bf16 autocast where the installed PyTorch can train with it, else fp3
 Rooflines: a case's FLOPs (its FLOP_per_call counter) at the peak of its precision, Peak/GEMM/<p> of the same
 bench_model run; at batch 1 also its weights' bytes (fp32: 4 per parameter, bf16: 2) at the measured read bandwidth
 (Peak/ReadBandwidth), whichever is longer. The column "× roofline" is ours / roofline (1 is the roofline itself).
+A bf16 training case counts every FLOP at the bf16 peak there, the forwards it keeps in fp32 too; a note under the
+table gives its roofline with those FLOPs (its fp32_FLOP_per_call counter) at the fp32 peak instead.
 """
 
 import argparse
@@ -55,7 +57,7 @@ TARGETS = [  # (case name, needed speed-up over PyTorch in the same precision)
 ROOFLINE_TARGETS = {  # case name: at most this many times its roofline
     "Generate/trans/B64/bf16": 1.2, "Generate/zero/B64/bf16": 1.2, "TrainStep/B64+64/bf16": 1.3,
 }
-THREAD_TARGET = 1.8  # TrainerStep .../threads:2 against .../threads:1, each precision
+THREAD_TARGET = 1.8  # TrainerStep .../threads:2 (and .../threads:2/shards:2) against .../threads:1, each precision
 
 
 
@@ -106,7 +108,8 @@ def medians(cpp):
         # Cases timed in wall time carry "/real_time" in their run name; the table names them without it.
         out[b["run_name"].removesuffix("/real_time")] = {"time_s": b["cpu_time"] * unit, "wall_s": b["real_time"] * unit,
                               "gflops": b.get("GFLOP/s", float("nan")), "rtf": b.get("RTF"),
-                              "flops": b.get("FLOP_per_call"), "weight_bytes": b.get("weight_bytes"),
+                              "flops": b.get("FLOP_per_call"), "fp32_flops": b.get("fp32_FLOP_per_call"),
+                              "weight_bytes": b.get("weight_bytes"),
                               "bytes_per_s": b.get("bytes/s"), "repetitions": b.get("repetitions", 0)}
     return out
 
@@ -149,14 +152,39 @@ def row_values(name, med, peer_cases):
     ours = (v["wall_s"] if name.startswith("TrainerStep/") else v["time_s"]) if v else None
     roof = roofline_s(name, v, med)
     speedup = None
-    if name.startswith("TrainerStep/") and name.endswith("/threads:2"):
-        one = med.get(name[: -len("2")] + "1")
+    if thread_baseline(name):
+        one = med.get(thread_baseline(name))
         speedup = one["wall_s"] / ours if one and ours else None
     return {"ours": ours, "pt": pt, "peer_cell": peer_cell, "peer_note": peer_note,
             "ratio": pt / ours if pt and ours else None, "roof": roof,
             "over": ours / roof if ours and roof else None, "speedup": speedup,
             "gflops": v["gflops"] if v else None, "rtf": v.get("rtf") if v else None,
             "count": p.get("count", "") if p else ""}
+
+
+def mixed_roofline_s(name, med):
+    """A bf16 case's roofline with its fp32 products (fp32_FLOP_per_call: the forwards a bf16 training run keeps in
+    fp32) at the fp32 peak and the rest at the bf16 peak; None where the case has none or a peak is missing."""
+    v = med.get(name)
+    if not v or not name.endswith("/bf16") or not v.get("flops") or not v.get("fp32_flops"):
+        return None
+    bf16_peak = med.get("Peak/GEMM/bf16", {}).get("gflops")
+    fp32_peak = med.get("Peak/GEMM/fp32", {}).get("gflops")
+    if not bf16_peak or not fp32_peak:
+        return None
+    kept = v["fp32_flops"]
+    return (v["flops"] - kept) / (bf16_peak * 1e9) + kept / (fp32_peak * 1e9)
+
+
+def thread_baseline(name):
+    """The 1-thread case a 2-thread TrainerStep case is judged against (TrainerStep/.../threads:2[/shards:2] against
+    TrainerStep/.../threads:1, one shard per mode); None for other cases."""
+    if not name.startswith("TrainerStep/"):
+        return None
+    for tail in ("/threads:2", "/threads:2/shards:2"):
+        if name.endswith(tail):
+            return name[: -len(tail)] + "/threads:1"
+    return None
 
 
 def median_of(values):
@@ -258,7 +286,7 @@ def table(runs, quick):
         if name in ROOFLINE_TARGETS:
             goals.append(f"≤{ROOFLINE_TARGETS[name]:g}× roofline")
             verdicts.append(verdict(None if over is None else over <= ROOFLINE_TARGETS[name]))
-        if name.startswith("TrainerStep/") and name.endswith("/threads:2"):
+        if thread_baseline(name):
             goals.append(f"≥{THREAD_TARGET:g}× threads:1")
             verdicts.append(verdict(None if speedup is None else speedup >= THREAD_TARGET) +
                             (f" ({speedup:.2f}×)" if speedup else ""))
@@ -274,6 +302,15 @@ def table(runs, quick):
                      f"{'; '.join(verdicts)} |")
     lines.append("")
     lines.append(f"targets met: {met}, missed: {missed}")
+    for name in sorted(med):
+        mixed = [mixed_roofline_s(name, m) for m in meds]
+        overs = [m[name]["time_s"] / r for m, r in zip(meds, mixed) if r and m.get(name, {}).get("time_s")]
+        if overs:
+            lines.append("")
+            lines.append(f"{name} keeps {med[name]['fp32_flops'] / med[name]['flops']:.1%} of its FLOPs in fp32 (the "
+                         f"forwards of model/fp32_parts.hpp); with those at the fp32 peak its roofline is "
+                         f"{fmt_ms(median_of(mixed))} ms, {median_of(overs):.2f}× (the table counts them at the bf16 "
+                         f"peak)")
     return "\n".join(lines) + "\n"
 
 

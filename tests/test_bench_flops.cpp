@@ -2,7 +2,8 @@
 // bench_model, bench_generators): on the paper preset it must count exactly the FLOPs of the paper model's formulas,
 // which bench_model entered by hand before the counter existed and the model table of docs/performance.md reports
 // (one generation step in each mode, and the objective of each mode, whose backward adds nothing); counters nest,
-// count the calls of other threads while they live, and nothing outside them.
+// count the calls of other threads while they live, and nothing outside them; the FLOPs of fp32 products are told
+// apart from bf16 ones (a bf16 objective's forwards kept in fp32: its two encoder passes and the posterior).
 #include <doctest/doctest.h>
 
 #include <cstddef>
@@ -14,6 +15,7 @@
 #include "freemo/model/presets.hpp"
 #include "freemo/nn/flops.hpp"
 #include "freemo/nn/linear.hpp"
+#include "freemo/nn/precision.hpp"
 
 namespace test_bench_flops {
 
@@ -75,6 +77,21 @@ TEST_CASE("FlopCounter: the paper preset counts its formulas' FLOPs, the backwar
       const nn::FlopCounter counter;
       params.train_objective(nn::Context{true, 5}, mode, w, paper_loss_options(), 10, out, ws);
       CHECK(counter.flops() == static_cast<std::uint64_t>(B * objective_flops(zero)));
+      CHECK(counter.fp32_flops() == counter.flops());  // an fp32 thread: every product fp32
+    }
+    if (nn::bf16_supported()) {  // bf16 keeping its default forwards in fp32: the two encoder passes, the posterior
+      const nn::ProductPrecision bf16(nn::Precision::bf16);
+      const nn::FlopCounter counter;
+      params.train_objective(nn::Context{true, 5}, mode, w, paper_loss_options(), 10, out, ws);
+      CHECK(counter.flops() == static_cast<std::uint64_t>(B * objective_flops(zero)));
+      CHECK(counter.fp32_flops() == static_cast<std::uint64_t>(B * (2 * encoder + posterior)));
+      w.fp32_forward = {};
+      const nn::FlopCounter none;
+      params.train_objective(nn::Context{true, 5}, mode, w, paper_loss_options(), 10, out, ws);
+      CHECK(none.fp32_flops() == 0);
+      w.fp32_forward = default_fp32_forward;
+    } else {
+      CHECK_THROWS_AS(nn::require_precision(nn::Precision::bf16), value_error);
     }
   }
 }
@@ -103,6 +120,18 @@ TEST_CASE("FlopCounter: nested counters, other threads, nothing outside") {
     CHECK(outer.flops() == one);  // the inner counter's calls reach the outer one when it ends
   }
   CHECK(outer.flops() == 3 * one);
+  CHECK(outer.fp32_flops() == 3 * one);
+  if (nn::bf16_supported()) {  // a call on a bf16 thread counts, but not as fp32; the inner one's share carries over
+    {
+      const nn::FlopCounter inner;
+      const nn::ProductPrecision bf16(nn::Precision::bf16);
+      call();
+      CHECK(inner.flops() == one);
+      CHECK(inner.fp32_flops() == 0);
+    }
+    CHECK(outer.flops() == 4 * one);
+    CHECK(outer.fp32_flops() == 3 * one);
+  }
 }
 
 }  // namespace test_bench_flops

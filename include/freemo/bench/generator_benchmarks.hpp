@@ -25,7 +25,8 @@
 // bench_model and the layer benchmarks do); RTF, seconds of motion per second (generated, or for training the
 // windows' target chunks, b x T / fps per mode); parameters and param_bytes (the parameters in the model's scalar
 // type); generation also frames/s and weight_bytes (the weights one step reads in its product precision: 4 or 2
-// bytes per parameter, the batch-1 roofline's bytes).
+// bytes per parameter, the batch-1 roofline's bytes); a bf16 training case also fp32_FLOP_per_call, the FLOPs of
+// the forwards it keeps in fp32 (model/fp32_parts.hpp), which a roofline counts at the fp32 peak.
 //
 // Steady state, as bench_model: each model is made (seeded) once and shared by its cases; each case makes its inputs,
 // outputs, workspaces (and its Trainer) once, and one untimed warm-up call sizes them, before the first repetition;
@@ -189,6 +190,7 @@ C& case_state(HeldModel<Net>& h, const std::string& name, bool& fresh) {
 /// What the counters of one case are made of, per call.
 struct PerCall {
   double flops = 0;           ///< nominal FLOPs (flops.hpp)
+  double fp32_flops = 0;      ///< of a bf16 case: those run with fp32 products (model/fp32_parts.hpp)
   double motion_seconds = 0;  ///< seconds of motion generated or trained on
   double frames = 0;          ///< motion frames generated (generation only)
   double parameters = 0;
@@ -201,6 +203,7 @@ inline void set_counters(benchmark::State& state, const PerCall& c) {
   const auto it = static_cast<double>(state.iterations());
   state.counters["GFLOP/s"] = Counter(c.flops * it * 1e-9, Counter::kIsRate);
   state.counters["FLOP_per_call"] = Counter(c.flops);
+  if (c.fp32_flops > 0) state.counters["fp32_FLOP_per_call"] = Counter(c.fp32_flops);
   if (c.motion_seconds > 0) state.counters["RTF"] = Counter(c.motion_seconds * it, Counter::kIsRate);
   if (c.frames > 0) state.counters["frames/s"] = Counter(c.frames * it, Counter::kIsRate);
   state.counters["parameters"] = Counter(c.parameters);
@@ -341,13 +344,19 @@ void stream_case(benchmark::State& state, const std::string& model_name, const s
 
 inline constexpr std::uint64_t loss_step = 1000;  // the annealed loss weights' step (any value costs the same)
 
+/// Of a bf16 training case's FLOPs (3 x the forward's), those with fp32 products: the forwards its Window keeps in
+/// fp32 (model/fp32_parts.hpp; the backward products are all bf16). 0 for an fp32 case.
+inline double fp32_share(const Sizes& s, const nn::FlopCounter& forward) {
+  return s.precision == nn::Precision::bf16 ? static_cast<double>(forward.fp32_flops()) : 0.0;
+}
+
 template <class Net>
 struct ObjectiveState {
   using T = typename Net::scalar_type;
   model::Window<T> window;
   model::Outputs<T> out;
   typename Net::Workspace ws;
-  double flops = 0;
+  double flops = 0, fp32_flops = 0;
 };
 
 template <class Net>
@@ -365,14 +374,16 @@ void objective_case(benchmark::State& state, const std::string& model_name, cons
       const nn::FlopCounter counter;  // the forward's layers (the backward adds nothing)
       h.model.train_objective(ctx, mode, c.window, opt, loss_step, c.out, c.ws);
       c.flops = 3.0 * static_cast<double>(counter.flops());
+      c.fp32_flops = fp32_share(s, counter);
     }
     for (auto _ : state) {
       h.model.train_objective(ctx, mode, c.window, opt, loss_step, c.out, c.ws);  // gradients accumulate
       benchmark::DoNotOptimize(h.model.gradients().data());
       benchmark::ClobberMemory();
     }
-    set_counters(state, per_call<Net>(c.flops,
-                                      static_cast<double>(s.train_batch * steps_of<Net>(s)) / s.fps));
+    PerCall pc = per_call<Net>(c.flops, static_cast<double>(s.train_batch * steps_of<Net>(s)) / s.fps);
+    pc.fp32_flops = c.fp32_flops;
+    set_counters(state, pc);
   });
 }
 
@@ -416,12 +427,12 @@ struct TrainStepState {
   std::optional<motion::Dataset<T>> data;
   std::unique_ptr<model::Trainer<Net>> trainer;
   motion::Batch<T> trans, zero;
-  double flops = 0;
+  double flops = 0, fp32_flops = 0;
 };
 
 template <class Net>
 void train_step_case(benchmark::State& state, const std::string& model_name, const std::string& case_name,
-                     const Sizes& s, std::size_t threads) {
+                     const Sizes& s, std::size_t threads, std::size_t shards) {
   guarded(state, [&] {
     auto& h = held_model<Net>(model_name, s.seed);
     bool fresh = false;
@@ -431,7 +442,7 @@ void train_step_case(benchmark::State& state, const std::string& model_name, con
       model::TrainOptions o;
       o.batch = s.train_batch;
       o.threads = threads;
-      o.shards = 1;
+      o.shards = shards;
       o.precision = s.precision;
       c.trainer = std::make_unique<model::Trainer<Net>>(h.model, *c.data, o);
       c.trans = as_batch(random_window<Net>(s, s.train_batch, 21));
@@ -439,14 +450,16 @@ void train_step_case(benchmark::State& state, const std::string& model_name, con
       const nn::FlopCounter counter;  // both modes' forwards, on every thread of the step
       c.trainer->step(c.trans, c.zero);
       c.flops = 3.0 * static_cast<double>(counter.flops());
+      c.fp32_flops = fp32_share(s, counter);
     }
     for (auto _ : state) {
       const model::StepReport r = c.trainer->step(c.trans, c.zero);
       benchmark::DoNotOptimize(r.total);
       benchmark::ClobberMemory();
     }
-    set_counters(state, per_call<Net>(c.flops,
-                                      2.0 * static_cast<double>(s.train_batch * steps_of<Net>(s)) / s.fps));
+    PerCall pc = per_call<Net>(c.flops, 2.0 * static_cast<double>(s.train_batch * steps_of<Net>(s)) / s.fps);
+    pc.fp32_flops = c.fp32_flops;
+    set_counters(state, pc);
   });
 }
 
@@ -494,13 +507,18 @@ benchmark::internal::Benchmark* register_objective(const std::string& model_name
       ->Unit(benchmark::kMillisecond);
 }
 
-/// One Trainer step on sizes.train_batch + sizes.train_batch windows with `threads` threads (wall time).
+/// One Trainer step on sizes.train_batch + sizes.train_batch windows with `threads` threads (wall time), each mode's
+/// batch cut into `shards` row ranges (TrainOptions::shards; at two threads and two shards each thread runs half of
+/// both modes' batches, so the two modes' different costs no longer leave one thread waiting).
 template <class Net>
 benchmark::internal::Benchmark* register_train_step(const std::string& model_name, const std::string& case_name,
-                                                    const Sizes& sizes, std::size_t threads) {
-  return benchmark::RegisterBenchmark(
-             case_name.c_str(),
-             [=](benchmark::State& st) { detail::train_step_case<Net>(st, model_name, case_name, sizes, threads); })
+                                                    const Sizes& sizes, std::size_t threads, std::size_t shards = 1) {
+  if (shards == 0) throw value_error("freemo::bench: register_train_step needs at least one shard");
+  return benchmark::RegisterBenchmark(case_name.c_str(),
+                                      [=](benchmark::State& st) {
+                                        detail::train_step_case<Net>(st, model_name, case_name, sizes, threads,
+                                                                     shards);
+                                      })
       ->Unit(benchmark::kMillisecond)
       ->UseRealTime();
 }
@@ -528,7 +546,8 @@ void register_generator(const std::string& name, const Sizes& sizes = {}) {
     for (const model::Mode m : {model::Mode::trans, model::Mode::zero})
       register_objective<Net>(name, name + "/Objective/" + detail::mode_name(m) + "/B" + tb, sizes, m);
   for (const std::size_t t : sizes.threads)
-    register_train_step<Net>(name, name + "/TrainStep/B" + tb + "+" + tb + "/threads:" + std::to_string(t), sizes, t);
+    register_train_step<Net>(name, name + "/TrainStep/B" + tb + "+" + tb + "/threads:" + std::to_string(t), sizes, t,
+                             1);
   std::string type = "a model";
   if constexpr (requires { { Net::type_name() } -> std::convertible_to<std::string>; }) type = Net::type_name();
   benchmark::AddCustomContext("model " + name, type + " (" + std::to_string(Net::parameter_count) + " parameters, " +

@@ -21,22 +21,32 @@
 //
 // The counter is process-wide, so the threads a call starts (the trainer's shards) count into it too; counters nest
 // (an inner one adds its count to the one it replaced when it ends) and end in the reverse order of their start.
-// Outside a counter a layer call costs one load of a pointer.
+// Outside a counter a layer call costs one load of a pointer. Each count also records whether the calling thread's
+// product precision was fp32 (nn/precision.hpp): a bf16 run whose parts keep fp32 products (model/fp32_parts.hpp)
+// then knows how many of its FLOPs ran at which peak.
 #pragma once
 
 #include <atomic>
 #include <cstdint>
 
+#include "freemo/nn/precision.hpp"
+
 namespace freemo::nn {
 
 namespace detail {
-/// The live counter's total, or null.
-inline std::atomic<std::atomic<std::uint64_t>*> flop_sink{nullptr};
+struct FlopTotals {
+  std::atomic<std::uint64_t> all{0}, fp32{0};
+};
+/// The live counter's totals, or null.
+inline std::atomic<FlopTotals*> flop_sink{nullptr};
 }  // namespace detail
 
 /// Adds `flops` to the live FlopCounter (nothing when there is none). Called by the layers' forward.
 inline void count_flops(std::uint64_t flops) noexcept {
-  if (auto* sink = detail::flop_sink.load(std::memory_order_acquire)) sink->fetch_add(flops, std::memory_order_relaxed);
+  if (auto* sink = detail::flop_sink.load(std::memory_order_acquire)) {
+    sink->all.fetch_add(flops, std::memory_order_relaxed);
+    if (product_precision() == Precision::fp32) sink->fp32.fetch_add(flops, std::memory_order_relaxed);
+  }
 }
 
 /// Counts the nominal forward FLOPs of the layer calls made while it lives (see the top of this header).
@@ -45,17 +55,23 @@ class FlopCounter {
   FlopCounter() noexcept : outer_(detail::flop_sink.exchange(&count_, std::memory_order_acq_rel)) {}
   ~FlopCounter() {
     detail::flop_sink.store(outer_, std::memory_order_release);
-    if (outer_) outer_->fetch_add(count_.load(std::memory_order_relaxed), std::memory_order_relaxed);
+    if (outer_) {
+      outer_->all.fetch_add(flops(), std::memory_order_relaxed);
+      outer_->fp32.fetch_add(fp32_flops(), std::memory_order_relaxed);
+    }
   }
   FlopCounter(const FlopCounter&) = delete;
   FlopCounter& operator=(const FlopCounter&) = delete;
 
   /// FLOPs counted so far.
-  [[nodiscard]] std::uint64_t flops() const noexcept { return count_.load(std::memory_order_relaxed); }
+  [[nodiscard]] std::uint64_t flops() const noexcept { return count_.all.load(std::memory_order_relaxed); }
+  /// Those of them counted while the calling thread's product precision was fp32 (all of them in an fp32 run; a
+  /// double model's too, whose products ignore the setting).
+  [[nodiscard]] std::uint64_t fp32_flops() const noexcept { return count_.fp32.load(std::memory_order_relaxed); }
 
  private:
-  std::atomic<std::uint64_t> count_{0};
-  std::atomic<std::uint64_t>* outer_;
+  detail::FlopTotals count_;
+  detail::FlopTotals* outer_;
 };
 
 }  // namespace freemo::nn
