@@ -14,7 +14,7 @@ As a control, the seed-1 pair runs again with --shards 2, which in fp32 changes 
 gradient sums: how far that moves the fp32 curve is the scale against which the bf16 difference is read. Compared:
 the median training loss over the last 100 steps (the loss at the end of the run, robust to a single step's
 excursion), and every validation pass (fixed batches, the same at each pass). Target: the loss after 1000 steps
-within 2 % of the fp32 run's. --reuse keeps the models and logs of an earlier run (a run's files are named by its
+within 2 % of the fp32 run's, judged for the seed-1 pair and, with several seeds, on the median over the seeds. --reuse keeps the models and logs of an earlier run (a run's files are named by its
 precision and kept forwards, so runs of other settings are not mistaken for them). --seeds also trains the pairs (one
 shard) from each further seed listed and prints, per seed, the final validation losses, the end-of-run training
 losses, the mean training loss over the second half of the run and how many of its steps have a loss above twice
@@ -159,6 +159,7 @@ def main():
             return statistics.mean(values), sum(v > 2 * median for v in values)
 
         others = [c for c in configs if c != "fp32"]
+        verdict_by_seeds = ""
         head = " | ".join(others)
         lines += ["", f"### Seeds {', '.join(map(str, seeds))}: the same runs from each seed (one shard)", "",
                   f"Columns per measure: fp32 | {head}. End-of-run loss: the median training loss over steps "
@@ -188,10 +189,15 @@ def main():
                 mf, mb = statistics.median(per["fp32"][k]), statistics.median(per[c][k])
                 within = sum(relative(b, f) <= 0.02 for f, b in zip(per["fp32"][k], per[c][k]))
                 worse = sum(b > f for f, b in zip(per["fp32"][k], per[c][k]))
+                if c == "bf16" and k == "end":
+                    verdict_by_seeds = (f"target, on the median over the {len(seeds)} seeds of the end-of-run loss: "
+                                        f"{'met' if relative(mb, mf) <= 0.02 else 'missed'} ({(mb - mf) / mf:+.1%})")
                 lines.append(f"- {c}, {label}: median over the seeds fp32 {mf:.4f}, {c} {mb:.4f} ({(mb - mf) / mf:+.1%}"
                              f"{', within 2 %' if relative(mb, mf) <= 0.02 else ''}); within 2 % of fp32 in {within} "
                              f"of {len(seeds)} seeds, above fp32 in {worse}")
             lines.append(f"- {c}, excursions: {sum(per[c]['exc'])} over the seeds (fp32 {sum(per['fp32']['exc'])})")
+        lines += ["", verdict_by_seeds + " (one pair of runs is within the spread that the fp32 control shows; the "
+                  "median over the seeds is the verdict)"]
 
     # Each trained model generates the bundled clip in both precisions (the same seed and codes).
     wav = os.path.join(REPO, "examples", "bundled", "speech.wav")

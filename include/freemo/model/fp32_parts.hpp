@@ -9,11 +9,12 @@
 // square of 0.07-0.13 against the style codes' 1.0, and mu has come down to 0.005-0.011; bf16 products in these two
 // forwards move mu by 0.0014-0.0036, a quarter to a third of its size: the posterior's own rounding about 0.0012,
 // the encoder's 0.0008-0.0033 (carried through tau, which the input LayerNorm divides by its own small spread).
-// Over six seeds of 1000 steps (docs/performance.md, "bf16"), the median over the seeds of the end-of-run loss (the
-// median training loss of the last 100 steps) is 6.0 % above fp32's with every product in bf16, 1.9 % with these
-// two forwards in fp32 (their FLOPs are about a tenth of a training step's) and 0.5 % with every forward in fp32; the
-// mean training loss over the second half of the run is 22.9 %, 11.6 % and 6.4 % above. The backward products stay
-// bf16: they are two thirds of a step's FLOPs, and the rounding they add is the gap left with every forward in fp32.
+// Over twelve seeds of 1000 steps (docs/performance.md, "bf16"), the median over the seeds of the end-of-run loss
+// (the median training loss of the last 100 steps) is 2.8 % above fp32's with every product in bf16 and 0.2 % with
+// these two forwards in fp32 (their FLOPs are about a tenth of a training step's); the mean training loss over the
+// second half of the run 11.2 % and 7.2 % above. With every forward in fp32 (six seeds) that mean is still 6.4 %
+// above: the backward products stay bf16, as they are two thirds of a step's FLOPs and keeping the other forwards
+// too buys less per FLOP.
 //
 // The selection applies to FreeMo::forward_pass only when the calling thread's product precision is bf16; in fp32
 // it changes nothing. Generation (FreeMo::predict) forms no tau and keeps every product in the thread's precision.
