@@ -9,6 +9,8 @@
 #   cli.precision.fp32_forward_*      the bf16 run records the forwards it kept in fp32 (the default
 #                                     encoder,posterior; `none` when asked), resuming with other ones is refused, an
 #                                     unknown part and the option on an fp32 run are refused with the reason
+#   cli.precision.fp32_forward_legacy_*  a bf16 file without the record (tests/fixtures/checkpoints/
+#                                     drop_metadata.py) resumes with none kept, records it, and refuses another
 # On a CPU without AVX512_BF16 every bf16 run must stop with the kit's message instead; the tests accept that outcome
 # (and only that one) there.
 set(_fx "${FREEMO_SOURCE_DIR}/tests/fixtures")
@@ -74,3 +76,33 @@ add_test(NAME cli.precision.fp32_forward_needs_bf16 COMMAND ${FREEMO_CLI} train 
                                                             --fp32-forward encoder -o ${_dir}/never.freemo)
 set_tests_properties(cli.precision.fp32_forward_needs_bf16 PROPERTIES
                      PASS_REGULAR_EXPRESSION "--fp32-forward applies to --precision bf16 runs \\(this one runs in fp32\\)")
+
+# A bf16 file written before train.fp32_forward existed (the key dropped from a copy) resumes as it ran: with every
+# product in bf16 (`none`), which it then records, and another --fp32-forward is refused.
+find_package(Python3 3.8 COMPONENTS Interpreter)
+if(Python3_Interpreter_FOUND)
+  add_test(NAME cli.precision.fp32_forward_legacy_file
+           COMMAND Python3::Interpreter ${FREEMO_SOURCE_DIR}/tests/fixtures/checkpoints/drop_metadata.py
+                   ${_dir}/bf16.freemo ${_dir}/bf16_legacy.freemo train.fp32_forward)
+  set_tests_properties(cli.precision.fp32_forward_legacy_file PROPERTIES FIXTURES_REQUIRED cli_bf16
+                       FIXTURES_SETUP cli_bf16_legacy PASS_REGULAR_EXPRESSION
+                       "wrote [^\n]*bf16_legacy\\.freemo without train\\.fp32_forward|[Nn]o such file")
+else()
+  add_test(NAME cli.precision.fp32_forward_legacy_file
+           COMMAND ${CMAKE_COMMAND} -E echo "cli.precision.fp32_forward_legacy_* need python3 (Debian: python3)")
+  set_tests_properties(cli.precision.fp32_forward_legacy_file PROPERTIES FAIL_REGULAR_EXPRESSION "need python3"
+                       FIXTURES_SETUP cli_bf16_legacy)
+endif()
+add_test(NAME cli.precision.fp32_forward_legacy_other COMMAND ${FREEMO_CLI} train --resume --steps 9
+                                                              --fp32-forward encoder,posterior --no-progress
+                                                              -o ${_dir}/bf16_legacy.freemo)
+set_tests_properties(cli.precision.fp32_forward_legacy_other PROPERTIES FIXTURES_REQUIRED cli_bf16_legacy
+                     PASS_REGULAR_EXPRESSION "--fp32-forward differs from the run in [^\n]*\\(none\\)|cannot read|no such")
+add_test(NAME cli.precision.fp32_forward_legacy_resumed COMMAND ${FREEMO_CLI} train --resume --steps 9 --threads 1
+                                                                --no-progress -o ${_dir}/bf16_legacy.freemo)
+set_tests_properties(cli.precision.fp32_forward_legacy_resumed PROPERTIES FIXTURES_REQUIRED cli_bf16_legacy
+                     FIXTURES_SETUP cli_bf16_legacy_resumed DEPENDS cli.precision.fp32_forward_legacy_other
+                     PASS_REGULAR_EXPRESSION "wrote [^\n]*bf16_legacy\\.freemo \\(step 9\\)|${_no_bf16}|cannot read|no such")
+add_test(NAME cli.precision.fp32_forward_legacy_recorded COMMAND ${FREEMO_CLI} inspect ${_dir}/bf16_legacy.freemo)
+set_tests_properties(cli.precision.fp32_forward_legacy_recorded PROPERTIES FIXTURES_REQUIRED cli_bf16_legacy_resumed
+                     PASS_REGULAR_EXPRESSION "train\\.fp32_forward = none|cannot read|no such file")
