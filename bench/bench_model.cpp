@@ -104,16 +104,14 @@ void BM_TrainStep(benchmark::State& state, std::size_t batch, Precision precisio
     const freemo::nn::FlopCounter counter;  // warm-up: sizes the workspaces and the optimiser state
     train_step(model, *c, opt);
     c->flops = 3.0 * static_cast<double>(counter.flops());
-    c->fp32_flops = fb::detail::fp32_share(sizes(precision), counter);
+    c->fp32_flops = fb::detail::fp32_flops_of(sizes(precision), counter);
   }
   for (auto _ : state) {
     train_step(model, *c, opt);
     benchmark::DoNotOptimize(model.parameters().data());
     benchmark::ClobberMemory();
   }
-  auto pc = fb::detail::per_call<Net>(c->flops, 2.0 * static_cast<double>(batch));
-  pc.fp32_flops = c->fp32_flops;
-  fb::detail::set_counters(state, pc);
+  fb::detail::set_counters(state, fb::detail::per_call<Net>(c->flops, 2.0 * static_cast<double>(batch), c->fp32_flops));
 }
 
 // Case names are the ones bench/peer_pytorch_model.py uses; the last part is the precision of the products.
@@ -140,7 +138,7 @@ void register_all() {
           ->Unit(benchmark::kMillisecond);
     for (std::size_t t : {std::size_t{1}, std::size_t{2}})
       fb::register_train_step<Net>(kModel, "TrainerStep/B64+64" + tag + "/threads:" + std::to_string(t), sizes(p),
-                                   t, 1);
+                                   t);
     fb::register_train_step<Net>(kModel, "TrainerStep/B64+64" + tag + "/threads:2/shards:2", sizes(p), 2, 2);
     fb::register_gemm_peak(p);
   }

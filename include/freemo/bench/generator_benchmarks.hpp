@@ -212,9 +212,10 @@ inline void set_counters(benchmark::State& state, const PerCall& c) {
 }
 
 template <class Net>
-PerCall per_call(double flops, double motion_seconds) {
+PerCall per_call(double flops, double motion_seconds, double fp32_flops = 0) {
   PerCall c;
   c.flops = flops;
+  c.fp32_flops = fp32_flops;
   c.motion_seconds = motion_seconds;
   c.parameters = static_cast<double>(Net::parameter_count);
   c.param_bytes = c.parameters * static_cast<double>(sizeof(typename Net::scalar_type));
@@ -346,7 +347,7 @@ inline constexpr std::uint64_t loss_step = 1000;  // the annealed loss weights' 
 
 /// Of a bf16 training case's FLOPs (3 x the forward's), those with fp32 products: the forwards its Window keeps in
 /// fp32 (model/fp32_parts.hpp; the backward products are all bf16). 0 for an fp32 case.
-inline double fp32_share(const Sizes& s, const nn::FlopCounter& forward) {
+inline double fp32_flops_of(const Sizes& s, const nn::FlopCounter& forward) {
   return s.precision == nn::Precision::bf16 ? static_cast<double>(forward.fp32_flops()) : 0.0;
 }
 
@@ -374,16 +375,15 @@ void objective_case(benchmark::State& state, const std::string& model_name, cons
       const nn::FlopCounter counter;  // the forward's layers (the backward adds nothing)
       h.model.train_objective(ctx, mode, c.window, opt, loss_step, c.out, c.ws);
       c.flops = 3.0 * static_cast<double>(counter.flops());
-      c.fp32_flops = fp32_share(s, counter);
+      c.fp32_flops = fp32_flops_of(s, counter);
     }
     for (auto _ : state) {
       h.model.train_objective(ctx, mode, c.window, opt, loss_step, c.out, c.ws);  // gradients accumulate
       benchmark::DoNotOptimize(h.model.gradients().data());
       benchmark::ClobberMemory();
     }
-    PerCall pc = per_call<Net>(c.flops, static_cast<double>(s.train_batch * steps_of<Net>(s)) / s.fps);
-    pc.fp32_flops = c.fp32_flops;
-    set_counters(state, pc);
+    set_counters(state, per_call<Net>(c.flops, static_cast<double>(s.train_batch * steps_of<Net>(s)) / s.fps,
+                                      c.fp32_flops));
   });
 }
 
@@ -450,16 +450,15 @@ void train_step_case(benchmark::State& state, const std::string& model_name, con
       const nn::FlopCounter counter;  // both modes' forwards, on every thread of the step
       c.trainer->step(c.trans, c.zero);
       c.flops = 3.0 * static_cast<double>(counter.flops());
-      c.fp32_flops = fp32_share(s, counter);
+      c.fp32_flops = fp32_flops_of(s, counter);
     }
     for (auto _ : state) {
       const model::StepReport r = c.trainer->step(c.trans, c.zero);
       benchmark::DoNotOptimize(r.total);
       benchmark::ClobberMemory();
     }
-    PerCall pc = per_call<Net>(c.flops, 2.0 * static_cast<double>(s.train_batch * steps_of<Net>(s)) / s.fps);
-    pc.fp32_flops = c.fp32_flops;
-    set_counters(state, pc);
+    set_counters(state, per_call<Net>(c.flops, 2.0 * static_cast<double>(s.train_batch * steps_of<Net>(s)) / s.fps,
+                                      c.fp32_flops));
   });
 }
 
@@ -546,8 +545,7 @@ void register_generator(const std::string& name, const Sizes& sizes = {}) {
     for (const model::Mode m : {model::Mode::trans, model::Mode::zero})
       register_objective<Net>(name, name + "/Objective/" + detail::mode_name(m) + "/B" + tb, sizes, m);
   for (const std::size_t t : sizes.threads)
-    register_train_step<Net>(name, name + "/TrainStep/B" + tb + "+" + tb + "/threads:" + std::to_string(t), sizes, t,
-                             1);
+    register_train_step<Net>(name, name + "/TrainStep/B" + tb + "+" + tb + "/threads:" + std::to_string(t), sizes, t);
   std::string type = "a model";
   if constexpr (requires { { Net::type_name() } -> std::convertible_to<std::string>; }) type = Net::type_name();
   benchmark::AddCustomContext("model " + name, type + " (" + std::to_string(Net::parameter_count) + " parameters, " +

@@ -44,6 +44,16 @@
 #define FREEMO_BF16_DIAGNOSTICS_PUSHED 1
 #endif
 
+namespace freemo::nn::detail {
+
+/// A product of depth 0 (the bf16 kernels' and fp32_gemm.hpp's): C = 0, or C as it is when accumulating.
+inline void product_of_no_depth(std::size_t m, std::size_t n, float* c, std::size_t ldc, bool accumulate) {
+  if (!accumulate)
+    for (std::size_t i = 0; i < m; ++i) std::fill(c + i * ldc, c + i * ldc + n, 0.0f);
+}
+
+}  // namespace freemo::nn::detail
+
 namespace freemo::nn::detail::bf16 {
 
 using Buffer = std::vector<std::uint16_t, Eigen::aligned_allocator<std::uint16_t>>;
@@ -79,12 +89,6 @@ struct Scratch {
 inline Scratch& scratch() {
   thread_local Scratch s;
   return s;
-}
-
-/// A product of depth 0 (this header's and fp32_gemm.hpp's): C = 0, or C as it is when accumulating.
-inline void product_of_no_depth(std::size_t m, std::size_t n, float* c, std::size_t ldc, bool accumulate) {
-  if (!accumulate)
-    for (std::size_t i = 0; i < m; ++i) std::fill(c + i * ldc, c + i * ldc + n, 0.0f);
 }
 
 #if FREEMO_HAVE_BF16_KERNELS

@@ -222,7 +222,7 @@ FREEMO_F32_TARGET inline void gemm_packed(std::size_t m, std::size_t n, std::siz
                                           float* c, std::size_t ldc, bool accumulate) {
   if (m == 0 || n == 0) return;
   if (k == 0) {
-    bf16::product_of_no_depth(m, n, c, ldc, accumulate);
+    product_of_no_depth(m, n, c, ldc, accumulate);
     return;
   }
   // A block of C's rows (row_block rows) is finished over all depths before the next: its partial sums stay in the
@@ -294,7 +294,7 @@ inline void gemm_generated_b(std::size_t m, std::size_t n, std::size_t k, const 
                              bool transpose_a, Fill&& fill, float* c, std::size_t ldc, bool accumulate) {
   if (m == 0 || n == 0) return;
   if (k == 0) {
-    bf16::product_of_no_depth(m, n, c, ldc, accumulate);
+    product_of_no_depth(m, n, c, ldc, accumulate);
     return;
   }
   Scratch& s = scratch();
