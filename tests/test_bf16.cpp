@@ -76,7 +76,8 @@ TEST_CASE("bf16: the kernel in every orientation and odd shape") {
   }
   std::mt19937 gen(11);
   const std::size_t shapes[][3] = {{1, 1, 1}, {1, 9, 33}, {3, 5, 7}, {4, 6, 32}, {5, 13, 45}, {9, 20, 70},
-                                   {17, 7, 64}, {8, 25, 100}, {2, 70, 31}, {33, 1, 129}};
+                                   {17, 7, 64}, {8, 25, 100}, {2, 70, 31}, {33, 1, 129},
+                                   {1030, 50, 40}};  // past one 1024-row conversion strip
   for (const auto& s : shapes)
     for (int orientation = 0; orientation < 4; ++orientation)
       for (bool accumulate : {false, true}) {

@@ -93,6 +93,22 @@ TEST_CASE("fp32 kernel: every orientation and tile edge against double, accumula
   CHECK(cases == 7 * 6 * 7 * 4 * 2);
 }
 
+TEST_CASE("fp32 kernel: more rows than one conversion strip (1024), every orientation") {
+  if (!f32::fp32_kernel_supported()) return;
+  const Eigen::Index m = 1030, n = 53, k = 21;
+  for (int orient = 0; orient < 4; ++orient) {
+    const bool ta = orient & 1, tb = orient & 2;
+    const Mat A = random_matrix(ta ? k : m, (ta ? m : k) + 3, 70 + orient);
+    const Mat B = random_matrix(tb ? n : k, (tb ? k : n) + 5, 80 + orient);
+    Mat C(m, n);
+    f32::gemm(static_cast<std::size_t>(m), static_cast<std::size_t>(n), static_cast<std::size_t>(k), A.data(),
+              static_cast<std::size_t>(A.cols()), ta, B.data(), static_cast<std::size_t>(B.cols()), tb, C.data(),
+              static_cast<std::size_t>(C.cols()), false);
+    CAPTURE(orient);
+    CHECK(worst_relative(C, n, A, ta, B, tb, k, nullptr) <= static_cast<double>(k + 1) * 6e-8);
+  }
+}
+
 TEST_CASE("fp32 kernel: a row's result does not depend on the rows computed with it, nor on the thread") {
   if (!f32::fp32_kernel_supported()) return;
   const Mat A = random_matrix(37, 300, 1), B = random_matrix(300, 100, 2);

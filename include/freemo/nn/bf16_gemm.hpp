@@ -167,23 +167,28 @@ FREEMO_BF16_TARGET inline __m512i interleaved_pairs(__m512 lo, __m512 hi) {
 }  // namespace kernel
 
 /// dst (rows, kp) with dst[r][c] = bf16 of src[c * ld + r] (src is (k, rows) row-major), columns k .. kp zero:
-/// blocks of 32 depths x 16 rows, converted as depth pairs and transposed in registers.
+/// blocks of 32 depths x 16 rows, converted as depth pairs and transposed in registers. The blocks run along the
+/// depth inside strips of 1024 rows, so each visit to a source row reads 4 KiB of it (a page) instead of 64 bytes:
+/// src is often a gradient of (batch x time) rows 16 KiB apart, where a 16-row strip cost a TLB miss per line.
 FREEMO_BF16_TARGET inline void convert_transposed(const float* src, std::size_t ld, std::size_t k, std::size_t rows,
                                                   std::uint16_t* dst, std::size_t kp) {
+  constexpr std::size_t strip = 1024;
   __m512i w[16];
-  for (std::size_t r0 = 0; r0 < rows; r0 += 16) {
-    const std::size_t n = std::min<std::size_t>(16, rows - r0);
-    const __mmask16 mask = kernel::first_lanes(n);
-    for (std::size_t c0 = 0; c0 < kp; c0 += 32) {
-      for (std::size_t q = 0; q < 16; ++q) {
-        const std::size_t c = c0 + 2 * q;
-        const __m512 lo = c < k ? _mm512_maskz_loadu_ps(mask, src + c * ld + r0) : _mm512_setzero_ps();
-        const __m512 hi = c + 1 < k ? _mm512_maskz_loadu_ps(mask, src + (c + 1) * ld + r0) : _mm512_setzero_ps();
-        w[q] = kernel::interleaved_pairs(lo, hi);  // word l: the pair (c, c + 1) of row r0 + l
+  for (std::size_t s0 = 0; s0 < rows; s0 += strip) {
+    const std::size_t s1 = std::min(rows, s0 + strip);
+    for (std::size_t c0 = 0; c0 < kp; c0 += 32)
+      for (std::size_t r0 = s0; r0 < s1; r0 += 16) {
+        const std::size_t n = std::min<std::size_t>(16, rows - r0);
+        const __mmask16 mask = kernel::first_lanes(n);
+        for (std::size_t q = 0; q < 16; ++q) {
+          const std::size_t c = c0 + 2 * q;
+          const __m512 lo = c < k ? _mm512_maskz_loadu_ps(mask, src + c * ld + r0) : _mm512_setzero_ps();
+          const __m512 hi = c + 1 < k ? _mm512_maskz_loadu_ps(mask, src + (c + 1) * ld + r0) : _mm512_setzero_ps();
+          w[q] = kernel::interleaved_pairs(lo, hi);  // word l: the pair (c, c + 1) of row r0 + l
+        }
+        kernel::transpose16(w);  // w[l]: the 16 pairs of row r0 + l
+        for (std::size_t l = 0; l < n; ++l) _mm512_storeu_si512(dst + (r0 + l) * kp + c0, w[l]);
       }
-      kernel::transpose16(w);  // w[l]: the 16 pairs of row r0 + l
-      for (std::size_t l = 0; l < n; ++l) _mm512_storeu_si512(dst + (r0 + l) * kp + c0, w[l]);
-    }
   }
 }
 
@@ -197,20 +202,26 @@ inline std::size_t panel_words(std::size_t n, std::size_t kp) {
 }
 
 /// Panels from B stored (K, N) row-major (row stride ld): two rows' 16 columns at a time, converted and interleaved.
+/// Eight source rows (four depth pairs) go to every panel before the next eight, so each row is read whole while it
+/// is in the L1 cache, instead of 192 bytes of it per panel.
 FREEMO_BF16_TARGET inline void panels_from_rows(const float* src, std::size_t ld, std::size_t k, std::size_t n,
                                                 std::uint32_t* dst, std::size_t kp) {
+  constexpr std::size_t pair_block = 4;
   const std::size_t pairs = kp / 2;
-  for (std::size_t j0 = 0; j0 < n; j0 += panel_width) {
-    std::uint32_t* panel = dst + j0 * pairs;
-    for (std::size_t p = 0; p < pairs; ++p)
-      for (std::size_t v = 0; v < panel_width; v += 16) {
-        const std::size_t j = j0 + v;
-        const __mmask16 mask = j < n ? kernel::first_lanes(n - j) : __mmask16{0};
-        const std::size_t r = 2 * p;
-        const __m512 lo = r < k ? _mm512_maskz_loadu_ps(mask, src + r * ld + j) : _mm512_setzero_ps();
-        const __m512 hi = r + 1 < k ? _mm512_maskz_loadu_ps(mask, src + (r + 1) * ld + j) : _mm512_setzero_ps();
-        _mm512_storeu_si512(panel + p * panel_width + v, kernel::interleaved_pairs(lo, hi));
-      }
+  for (std::size_t p0 = 0; p0 < pairs; p0 += pair_block) {
+    const std::size_t p1 = std::min(pairs, p0 + pair_block);
+    for (std::size_t j0 = 0; j0 < n; j0 += panel_width) {
+      std::uint32_t* panel = dst + j0 * pairs;
+      for (std::size_t p = p0; p < p1; ++p)
+        for (std::size_t v = 0; v < panel_width; v += 16) {
+          const std::size_t j = j0 + v;
+          const __mmask16 mask = j < n ? kernel::first_lanes(n - j) : __mmask16{0};
+          const std::size_t r = 2 * p;
+          const __m512 lo = r < k ? _mm512_maskz_loadu_ps(mask, src + r * ld + j) : _mm512_setzero_ps();
+          const __m512 hi = r + 1 < k ? _mm512_maskz_loadu_ps(mask, src + (r + 1) * ld + j) : _mm512_setzero_ps();
+          _mm512_storeu_si512(panel + p * panel_width + v, kernel::interleaved_pairs(lo, hi));
+        }
+    }
   }
 }
 

@@ -104,34 +104,47 @@ FREEMO_F32_TARGET inline void rows_from_rows(const float* src, std::size_t ld, s
 }
 
 /// Row panels from A stored transposed, (k, rows) row-major (row stride ld): each depth's 8 values are consecutive
-/// already.
+/// already. Blocks of 8 depths run across strips of 1024 rows, so the source is read 4 KiB of a row at a time (a
+/// gradient of (batch x time) rows far apart would otherwise cost a TLB miss per 32 bytes).
 FREEMO_F32_TARGET inline void rows_from_transposed(const float* src, std::size_t ld, std::size_t k, std::size_t rows,
                                                    float* dst) {
-  for (std::size_t r0 = 0; r0 < rows; r0 += row_panel) {
-    float* panel = dst + r0 * k;
-    const auto mask = static_cast<__mmask8>(bf16::kernel::first_lanes(std::min(row_panel, rows - r0)));
-    for (std::size_t p = 0; p < k; ++p)
-      _mm256_storeu_ps(panel + p * row_panel, _mm256_maskz_loadu_ps(mask, src + p * ld + r0));
+  constexpr std::size_t strip = 1024, depth_block = 8;
+  for (std::size_t s0 = 0; s0 < rows; s0 += strip) {
+    const std::size_t s1 = std::min(rows, s0 + strip);
+    for (std::size_t p0 = 0; p0 < k; p0 += depth_block) {
+      const std::size_t p1 = std::min(k, p0 + depth_block);
+      for (std::size_t r0 = s0; r0 < s1; r0 += row_panel) {
+        float* panel = dst + r0 * k;
+        const auto mask = static_cast<__mmask8>(bf16::kernel::first_lanes(std::min(row_panel, rows - r0)));
+        for (std::size_t p = p0; p < p1; ++p)
+          _mm256_storeu_ps(panel + p * row_panel, _mm256_maskz_loadu_ps(mask, src + p * ld + r0));
+      }
+    }
   }
 }
 
-/// Panels from B stored (K, N) row-major (row stride ld).
+/// Panels from B stored (K, N) row-major (row stride ld). Eight source rows go to every panel before the next
+/// eight, so each row is read whole while it is in the L1 cache.
 FREEMO_F32_TARGET inline void panels_from_rows(const float* src, std::size_t ld, std::size_t k, std::size_t n,
                                                float* dst) {
-  for (std::size_t j0 = 0; j0 < n; j0 += panel_width) {
-    float* panel = dst + j0 * k;
-    const std::size_t cols = std::min(panel_width, n - j0);
-    if (cols == panel_width) {
-      for (std::size_t p = 0; p < k; ++p)
-        for (std::size_t v = 0; v < panel_width; v += 16)
-          _mm512_storeu_ps(panel + p * panel_width + v, _mm512_loadu_ps(src + p * ld + j0 + v));
-      continue;
-    }
-    for (std::size_t p = 0; p < k; ++p)
-      for (std::size_t v = 0; v < panel_width; v += 16) {
-        const __mmask16 mask = v < cols ? bf16::kernel::first_lanes(cols - v) : __mmask16{0};
-        _mm512_storeu_ps(panel + p * panel_width + v, _mm512_maskz_loadu_ps(mask, src + p * ld + j0 + v));
+  constexpr std::size_t depth_block = 8;
+  for (std::size_t p0 = 0; p0 < k; p0 += depth_block) {
+    const std::size_t p1 = std::min(k, p0 + depth_block);
+    for (std::size_t j0 = 0; j0 < n; j0 += panel_width) {
+      float* panel = dst + j0 * k;
+      const std::size_t cols = std::min(panel_width, n - j0);
+      if (cols == panel_width) {
+        for (std::size_t p = p0; p < p1; ++p)
+          for (std::size_t v = 0; v < panel_width; v += 16)
+            _mm512_storeu_ps(panel + p * panel_width + v, _mm512_loadu_ps(src + p * ld + j0 + v));
+        continue;
       }
+      for (std::size_t p = p0; p < p1; ++p)
+        for (std::size_t v = 0; v < panel_width; v += 16) {
+          const __mmask16 mask = v < cols ? bf16::kernel::first_lanes(cols - v) : __mmask16{0};
+          _mm512_storeu_ps(panel + p * panel_width + v, _mm512_maskz_loadu_ps(mask, src + p * ld + j0 + v));
+        }
+    }
   }
 }
 
