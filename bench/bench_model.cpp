@@ -8,7 +8,8 @@
 //                                       objective(zero, 64 windows), both accumulating, clip_grad_norm(5), one Adam
 //                                       step (lr 1e-4, the official trainer's optimiser), training mode (Dropout on
 //                                       in G_r). In bf16 the encoder's and the posterior's forwards keep fp32
-//                                       products, as `freemo train --precision bf16` does (model/fp32_parts.hpp).
+//                                       products, as `freemo train --precision bf16` does (model/fp32_parts.hpp),
+//                                       and each weight is converted to bf16 once per step, as the Trainer does.
 //   TrainStep/B64+64/bf16/none-kept     the same with every product in bf16 (--fp32-forward none): what keeping
 //                                       those forwards in fp32 costs.
 //   TrainerStep/B64+64/<p>/threads:N    the same step through freemo::model::Trainer (model/train.hpp) with N threads
@@ -75,6 +76,7 @@ struct TrainCase {
   Outputs<float> out;
   Net::Workspace ws_trans, ws_zero;
   freemo::optim::Adam<float> adam{freemo::optim::AdamOptions{1e-4}};
+  freemo::nn::detail::bf16::WeightCache weights_bf16;  // as model::Trainer keeps one in bf16
   std::uint64_t step = 0;
   double flops = 0, fp32_flops = 0;
 };
@@ -83,8 +85,13 @@ void train_step(Parameters<Net>& model, TrainCase& c, const LossOptions& opt) {
   ++c.step;
   model.zero_grad();
   const freemo::nn::Context ctx{true, 1000 + c.step};
-  model.train_objective(ctx.child(0), Mode::trans, c.trans, opt, kLossStep, c.out, c.ws_trans);
-  model.train_objective(ctx.child(1), Mode::zero, c.zero, opt, kLossStep, c.out, c.ws_zero);
+  {  // bf16: each weight converted once for both objectives, as the Trainer does (the last step changed them all)
+    c.weights_bf16.invalidate();
+    const freemo::nn::detail::bf16::UseWeightCache cached(
+        freemo::nn::product_precision() == Precision::bf16 ? &c.weights_bf16 : nullptr);
+    model.train_objective(ctx.child(0), Mode::trans, c.trans, opt, kLossStep, c.out, c.ws_trans);
+    model.train_objective(ctx.child(1), Mode::zero, c.zero, opt, kLossStep, c.out, c.ws_zero);
+  }
   freemo::optim::clip_grad_norm(model.gradients(), 5.0);
   c.adam.step(model);
 }

@@ -4,7 +4,9 @@
 //     to float accumulation (1e-5 of the sum of |a b|), and the float product to bf16 rounding (2^-7 of it);
 //   - the layers (Linear, Conv1d, LSTM, GRU): forward and backward in bf16 within 2 % (relative Frobenius error) of
 //     fp32 on the same weights, and not equal to it (the bf16 path ran);
-//   - the setting is per thread and restored by scope; on a CPU without AVX512_BF16 asking for it is an error.
+//   - the setting is per thread and restored by scope; on a CPU without AVX512_BF16 asking for it is an error;
+//   - a WeightCache converts a weight once until invalidate(), then again into the same memory, and two threads
+//     asking at once get the one copy.
 #include <doctest/doctest.h>
 
 #include <cmath>
@@ -129,6 +131,47 @@ TEST_CASE("bf16: a weight converted once equals the general product") {
     bf::gemm(batch, d, m, y.data(), m, false, w.data(), d, false, expect_cols.data(), d, true);
     CHECK(by_cols == expect_cols);
   }
+}
+
+TEST_CASE("bf16: a WeightCache converts once until invalidated, into the same memory, from several threads") {
+  if (!nn::bf16_supported()) return;
+  std::mt19937 gen(5);
+  const std::size_t m = 40, d = 70;
+  std::vector<float> w = random_values(m * d, gen);
+  const auto reference = [&] {
+    bf::PanelBuffer p;
+    bf::pack_panel_operand(w.data(), d, true, d, m, p);
+    return p;
+  };
+  bf::WeightCache cache;
+  const bf::PanelBuffer& first = cache.panels(w.data(), d, true, d, m);
+  const bf::PanelBuffer before = reference();
+  CHECK(first == before);
+  const std::uint32_t* memory = first.data();
+  for (float& x : w) x *= -3.0f;
+  CHECK(&cache.panels(w.data(), d, true, d, m) == &first);
+  CHECK(first == before);  // not invalidated: the copy of the old weight stays
+  cache.invalidate();
+  CHECK(cache.panels(w.data(), d, true, d, m) == reference());
+  CHECK(first.data() == memory);  // converted again where it was
+  CHECK(cache.size() == 1);
+  // Two threads asking at once after each change get the one copy, converted from the current weight.
+  for (int round = 0; round < 50; ++round) {
+    for (float& x : w) x += 0.25f;
+    cache.invalidate();
+    const bf::PanelBuffer expect = reference();
+    const bf::PanelBuffer* got[2] = {nullptr, nullptr};
+    std::thread other([&] { got[1] = &cache.panels(w.data(), d, true, d, m); });
+    got[0] = &cache.panels(w.data(), d, true, d, m);
+    other.join();
+    REQUIRE(got[0] == got[1]);
+    REQUIRE(*got[0] == expect);
+  }
+  const bf::Buffer& rows = cache.rows(w.data(), d, true, m, d);  // the same weight as A rows: an entry of its own
+  bf::Buffer expect_rows;
+  bf::pack_rows_operand(w.data(), d, true, m, d, expect_rows);
+  CHECK(rows == expect_rows);
+  CHECK(cache.size() == 2);
 }
 
 TEST_CASE("bf16: the setting belongs to its thread and its scope") {

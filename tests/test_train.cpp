@@ -310,6 +310,49 @@ TEST_CASE("bf16 training: TrainOptions::fp32_forward reaches the forward of ever
   }
 }
 
+TEST_CASE("bf16 training: the step's weight cache gives the uncached run bit for bit, at 1 and 2 threads") {
+  if (!nn::bf16_supported()) {
+    CHECK_THROWS_AS(nn::require_precision(nn::Precision::bf16), value_error);
+    return;
+  }
+  // Each step changes every weight, so a copy kept from the step before would give other products: four steps and
+  // a validation pass between them see the converted weights made again each time.
+  struct Run {
+    std::vector<float> params;
+    std::vector<double> totals;
+    std::size_t converted = 0;
+  };
+  auto run = [&](std::size_t threads, std::size_t shards, bool cache) {
+    Parameters<TinyFreeMo> model(TinyFreeMo{}, 3);
+    TrainOptions o = tiny_options(threads, shards);
+    o.precision = nn::Precision::bf16;
+    o.bf16_weight_cache = cache;
+    Trainer<TinyFreeMo> t(model, data(), o);
+    Run r;
+    for (int i = 0; i < 4; ++i) {
+      r.totals.push_back(t.step().total);
+      if (i == 1)
+        if (const auto v = t.validate()) r.totals.push_back(v->total);
+    }
+    r.params = params_of(model);
+    r.converted = t.converted_weights();
+    return r;
+  };
+  const std::vector<float> fp32 = train_steps(1, 1, 4);
+  const std::size_t one_thread = run(1, 1, true).converted;
+  for (const auto& [threads, shards] : {std::pair<std::size_t, std::size_t>{1, 1}, {2, 1}, {2, 2}}) {
+    CAPTURE(threads);
+    CAPTURE(shards);
+    const Run cached = run(threads, shards, true), plain = run(threads, shards, false);
+    CHECK(cached.converted > 0);
+    CHECK(cached.converted == one_thread);  // the worker threads fill the one cache too
+    CHECK(plain.converted == 0);
+    CHECK(cached.totals == plain.totals);
+    CHECK(cached.params == plain.params);
+    CHECK(cached.params != fp32);  // the products ran in bf16
+  }
+}
+
 TEST_CASE("a resumed run ends at the uninterrupted run's model") {
   const int total = 5;  // crosses an epoch boundary (2 steps an epoch at batch 4)
   const auto straight = train_steps(2, 0, total);

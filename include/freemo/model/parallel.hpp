@@ -1,6 +1,7 @@
 // A small fork-join loop for the trainer and the gradient reducers: n tasks on up to `threads` threads, run by a
 // process-wide pool of worker threads that stay between calls (so a training step's steady state starts no thread
-// and allocates nothing, and each worker keeps its own GEMM packing buffers).
+// and allocates nothing, and each worker keeps its own GEMM packing buffers). The workers take the calling thread's
+// product precision, fp32 kernel choice and bf16 weight cache.
 #pragma once
 
 #include <algorithm>
@@ -103,11 +104,13 @@ void parallel_for(std::size_t n, std::size_t threads, F&& f) {
   std::mutex failure_mutex;
   const nn::Precision precision = nn::product_precision();
   const bool eigen_products = nn::EigenFp32Products::active();
+  nn::detail::bf16::WeightCache* const weight_cache = nn::detail::bf16::active_weight_cache();  // shared, thread-safe
   // Participant k runs tasks k, k + workers, ...: the same thread runs the same tasks at every call, so what each
   // worker keeps between calls (its GEMM buffers) is sized by the first call.
   auto work = [&](std::size_t k) {
     const nn::ProductPrecision same_precision(precision);
     const nn::EigenFp32Products same_kernel(eigen_products);
+    const nn::detail::bf16::UseWeightCache same_cache(weight_cache);
     for (std::size_t i = k; i < n; i += workers) {
       try {
         f(i);

@@ -72,6 +72,10 @@ struct TrainOptions {
   nn::Precision precision = nn::Precision::fp32;
   /// Under bf16: the parts whose forward products stay fp32 (model/fp32_parts.hpp; Window::fp32_forward).
   Fp32Parts fp32_forward = default_fp32_forward;
+  /// Under bf16: keep the weights' bf16 copies for the length of a step (the memory of about two bf16 copies of the
+  /// parameters), so each weight is converted once per step instead of at each of its products in each objective.
+  /// false: converted at every product, the same results bit for bit.
+  bool bf16_weight_cache = true;
 
   void validate() const {
     if (batch == 0) throw value_error("TrainOptions: batch must be positive");
@@ -265,6 +269,8 @@ class Trainer {
   [[nodiscard]] double lr() const { return optim_.lr(); }
   [[nodiscard]] const Opt& optimizer() const { return optim_; }
   [[nodiscard]] const Reducer& reducer() const { return reducer_; }
+  /// bf16 with TrainOptions::bf16_weight_cache: the weight layouts the last step converted (each once); else 0.
+  [[nodiscard]] std::size_t converted_weights() const { return weights_bf16_.size(); }
 
   /// The next step of the run: the batches of step `steps_done()` of its epoch plan (value_error when the training
   /// split lacks `batch` windows of either label).
@@ -458,6 +464,11 @@ class Trainer {
                                            std::uint64_t k, std::uint64_t loss_step, bool backward,
                                            bool local = false) {
     const nn::ProductPrecision precision(opt_.precision);
+    // bf16: each weight converted once for the call (both modes, forward and backward, every thread), not once per
+    // product; the weights changed since the last call (an optimiser step), so the copies are made again.
+    weights_bf16_.invalidate();
+    const bool cache = opt_.precision == nn::Precision::bf16 && opt_.bf16_weight_cache;
+    const nn::detail::bf16::UseWeightCache cached(cache ? &weights_bf16_ : nullptr);
     prepare(Mode::trans, trans, k, local);
     prepare(Mode::zero, zero, k, local);
     const bool spread = !local && reducer_.ranks() > 1;
@@ -604,6 +615,7 @@ class Trainer {
   std::vector<std::size_t> owner_;     ///< sum_gradients: the rank of each gradient term
   std::vector<const T*> local_terms_;  ///< sum_gradients: this process's terms, in order
   std::vector<std::size_t> gather_offsets_;  ///< whole_batch: where each rank's rows start
+  nn::detail::bf16::WeightCache weights_bf16_;  ///< bf16: the weights' bf16 copies for one run_both call
   std::uint64_t step_ = 0;
   std::size_t steps_per_epoch_ = 0;
   std::optional<motion::EpochPlan> plan_;

@@ -17,10 +17,12 @@
 
 #include <Eigen/Core>
 #include <algorithm>
+#include <atomic>
 #include <cstddef>
 #include <cstdint>
 #include <cstring>
 #include <map>
+#include <mutex>
 #include <tuple>
 #include <vector>
 
@@ -415,44 +417,82 @@ inline void pack_panel_operand(const float* src, std::size_t ld, bool transposed
     panels_from_rows(src, ld, k, n, dst.data(), kp);
 }
 
-/// bf16 copies of weights that do not change, kept across calls: a Generator (whose model is constant while it runs)
-/// makes the layers convert each weight once instead of at every call. An entry is keyed by the weight's address,
-/// layout and shape, and is only right while the float weight it was made from is unchanged.
+/// bf16 copies of weights, kept across calls while the weights do not change: a Generator (whose model is constant
+/// while it runs) makes the layers convert each weight once instead of at every call, and a Trainer once per step
+/// instead of once per objective and product (invalidate() after each optimiser step). An entry is keyed by the
+/// weight's address, layout and shape, and is only right while the float weight it was made from is unchanged.
+/// Several threads may request conversions at once (the first converts, the others wait for it); invalidate(),
+/// clear() and destruction need every such thread done.
 class WeightCache {
  public:
-  /// `w` as A operand rows (pack_rows_operand), converted at the first request.
+  WeightCache() = default;
+  /// A copy starts empty and converts again on demand; a move takes the entries (neither while threads use it).
+  WeightCache(const WeightCache&) {}
+  WeightCache(WeightCache&& other) noexcept : entries_(std::move(other.entries_)) {}
+  WeightCache& operator=(const WeightCache& other) {
+    if (this != &other) clear();
+    return *this;
+  }
+  WeightCache& operator=(WeightCache&& other) noexcept {
+    if (this != &other) entries_ = std::move(other.entries_);
+    return *this;
+  }
+  ~WeightCache() = default;
+
+  /// `w` as A operand rows (pack_rows_operand), converted at the first request since the last invalidate().
   const Buffer& rows(const float* w, std::size_t ld, bool by_rows, std::size_t rows, std::size_t k) {
-    Entry& e = entries_[Key{w, ld, rows, k, by_rows ? 1 : 0}];
-    if (!e.ready) {
-      pack_rows_operand(w, ld, by_rows, rows, k, e.rows);
-      e.ready = true;
-    }
+    Entry& e = entry(Key{w, ld, rows, k, by_rows ? 1 : 0});
+    convert_once(e, [&] { pack_rows_operand(w, ld, by_rows, rows, k, e.rows); });
     return e.rows;
   }
-  /// `w` as B operand panels (pack_panel_operand), converted at the first request.
+  /// `w` as B operand panels (pack_panel_operand), converted at the first request since the last invalidate().
   const PanelBuffer& panels(const float* w, std::size_t ld, bool transposed, std::size_t k, std::size_t n) {
-    Entry& e = entries_[Key{w, ld, k, n, transposed ? 3 : 2}];
-    if (!e.ready) {
-      pack_panel_operand(w, ld, transposed, k, n, e.panels);
-      e.ready = true;
-    }
+    Entry& e = entry(Key{w, ld, k, n, transposed ? 3 : 2});
+    convert_once(e, [&] { pack_panel_operand(w, ld, transposed, k, n, e.panels); });
     return e.panels;
   }
-  [[nodiscard]] std::size_t size() const { return entries_.size(); }
+  /// The weights changed: every entry is converted again at its next request, into the memory it has (so a
+  /// training step's conversions allocate nothing after the first step's).
+  void invalidate() {
+    const std::lock_guard<std::mutex> lock(map_mutex_);
+    for (auto& [key, e] : entries_) e.ready.store(false, std::memory_order_relaxed);
+  }
+  [[nodiscard]] std::size_t size() const {
+    const std::lock_guard<std::mutex> lock(map_mutex_);
+    return entries_.size();
+  }
   [[nodiscard]] std::size_t bytes() const {
+    const std::lock_guard<std::mutex> lock(map_mutex_);
     std::size_t n = 0;
     for (const auto& [key, e] : entries_) n += e.rows.size() * sizeof(std::uint16_t) + e.panels.size() * 4;
     return n;
   }
-  void clear() { entries_.clear(); }
+  void clear() {
+    const std::lock_guard<std::mutex> lock(map_mutex_);
+    entries_.clear();
+  }
 
  private:
   using Key = std::tuple<const float*, std::size_t, std::size_t, std::size_t, int>;
   struct Entry {
     Buffer rows;
     PanelBuffer panels;
-    bool ready = false;
+    std::atomic<bool> ready{false};
+    std::mutex converting;
   };
+  Entry& entry(const Key& key) {
+    const std::lock_guard<std::mutex> lock(map_mutex_);
+    return entries_.try_emplace(key).first->second;  // std::map: the entry stays where it is
+  }
+  template <class Convert>
+  static void convert_once(Entry& e, Convert&& convert) {
+    if (e.ready.load(std::memory_order_acquire)) return;
+    const std::lock_guard<std::mutex> lock(e.converting);
+    if (e.ready.load(std::memory_order_relaxed)) return;
+    convert();
+    e.ready.store(true, std::memory_order_release);
+  }
+  mutable std::mutex map_mutex_;
   std::map<Key, Entry> entries_;
 };
 
