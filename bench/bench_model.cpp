@@ -76,7 +76,7 @@ struct TrainCase {
   Outputs<float> out;
   Net::Workspace ws_trans, ws_zero;
   freemo::optim::Adam<float> adam{freemo::optim::AdamOptions{1e-4}};
-  freemo::nn::detail::bf16::WeightCache weights_bf16;  // as model::Trainer keeps one in bf16
+  freemo::nn::Bf16WeightCache weights_bf16;  // as model::Trainer keeps one in bf16
   std::uint64_t step = 0;
   double flops = 0, fp32_flops = 0;
 };
@@ -87,7 +87,7 @@ void train_step(Parameters<Net>& model, TrainCase& c, const LossOptions& opt) {
   const freemo::nn::Context ctx{true, 1000 + c.step};
   {  // bf16: each weight converted once for both objectives, as the Trainer does (the last step changed them all)
     c.weights_bf16.invalidate();
-    const freemo::nn::detail::bf16::UseWeightCache cached(
+    const freemo::nn::UseBf16WeightCache cached(
         freemo::nn::product_precision() == Precision::bf16 ? &c.weights_bf16 : nullptr);
     model.train_objective(ctx.child(0), Mode::trans, c.trans, opt, kLossStep, c.out, c.ws_trans);
     model.train_objective(ctx.child(1), Mode::zero, c.zero, opt, kLossStep, c.out, c.ws_zero);
@@ -119,6 +119,8 @@ void BM_TrainStep(benchmark::State& state, std::size_t batch, Precision precisio
     benchmark::ClobberMemory();
   }
   fb::detail::set_counters(state, fb::detail::per_call<Net>(c->flops, 2.0 * static_cast<double>(batch), c->fp32_flops));
+  if (precision == Precision::bf16)  // the memory of the step's bf16 weight copies
+    state.counters["bf16_cache_bytes"] = static_cast<double>(c->weights_bf16.bytes());
 }
 
 // Case names are the ones bench/peer_pytorch_model.py uses; the last part is the precision of the products.

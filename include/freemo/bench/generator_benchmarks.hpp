@@ -240,7 +240,7 @@ struct GenerateState {
   using T = typename Net::scalar_type;
   Tensor<T> previous, audio, motion;
   typename Net::Workspace ws;
-  nn::detail::bf16::WeightCache weights_bf16;  // as model::Generator keeps one in bf16
+  nn::Bf16WeightCache weights_bf16;  // as model::Generator keeps one in bf16
   double flops = 0;
 };
 
@@ -253,7 +253,7 @@ void generate_case(benchmark::State& state, const std::string& model_name, const
     bool fresh = false;
     auto& c = case_state<GenerateState<Net>>(h, case_name, fresh);
     const nn::ProductPrecision scope(s.precision);
-    const nn::detail::bf16::UseWeightCache cached(s.precision == nn::Precision::bf16 ? &c.weights_bf16 : nullptr);
+    const nn::UseBf16WeightCache cached(s.precision == nn::Precision::bf16 ? &c.weights_bf16 : nullptr);
     const std::size_t steps = steps_of<Net>(s);
     Rng rng(7);
     if (fresh) {  // inputs and the warm-up, which counts the FLOPs

@@ -233,6 +233,14 @@ struct StepWeight {
 
 namespace freemo::nn {
 
+/// bf16 copies of weights kept across products (bf16_gemm.hpp's WeightCache). In bf16, a layer's products take
+/// their weight from the calling thread's active cache (UseBf16WeightCache), converting it at the first request;
+/// call invalidate() after every change to the weights (an optimiser step). model::Generator and model::Trainer keep
+/// their own; this is for loops of one's own, such as Parameters::train_objective twice and an optimiser step.
+using Bf16WeightCache = detail::bf16::WeightCache;
+/// Makes a Bf16WeightCache the calling thread's for the object's lifetime (null: none), then restores the previous.
+using UseBf16WeightCache = detail::bf16::UseWeightCache;
+
 /// While it lives, the calling thread's float products in fp32 run Eigen's kernel instead of the kit's AVX-512 one
 /// (fp32_gemm.hpp): Eigen's results bit for bit, as before the kit had its own kernel, at Eigen's speed. Threads the
 /// trainer starts for a step follow the thread that starts them.
