@@ -269,7 +269,7 @@ class Trainer {
   [[nodiscard]] double lr() const { return optim_.lr(); }
   [[nodiscard]] const Opt& optimizer() const { return optim_; }
   [[nodiscard]] const Reducer& reducer() const { return reducer_; }
-  /// bf16 with TrainOptions::bf16_weight_cache: the weight layouts the last step converted (each once); else 0.
+  /// bf16 with TrainOptions::bf16_weight_cache: the weight layouts its cache holds (each converted once a step).
   [[nodiscard]] std::size_t converted_weights() const { return weights_bf16_.size(); }
 
   /// The next step of the run: the batches of step `steps_done()` of its epoch plan (value_error when the training
