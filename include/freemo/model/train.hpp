@@ -466,9 +466,9 @@ class Trainer {
     const nn::ProductPrecision precision(opt_.precision);
     // bf16: each weight converted once for the call (both modes, forward and backward, every thread), not once per
     // product; the weights changed since the last call (an optimiser step), so the copies are made again.
-    weights_bf16_.invalidate();
     const bool cache = opt_.precision == nn::Precision::bf16 && opt_.bf16_weight_cache;
-    const nn::detail::bf16::UseWeightCache cached(cache ? &weights_bf16_ : nullptr);
+    if (cache) weights_bf16_.invalidate();
+    const nn::UseBf16WeightCache cached(cache ? &weights_bf16_ : nullptr);
     prepare(Mode::trans, trans, k, local);
     prepare(Mode::zero, zero, k, local);
     const bool spread = !local && reducer_.ranks() > 1;
@@ -615,7 +615,7 @@ class Trainer {
   std::vector<std::size_t> owner_;     ///< sum_gradients: the rank of each gradient term
   std::vector<const T*> local_terms_;  ///< sum_gradients: this process's terms, in order
   std::vector<std::size_t> gather_offsets_;  ///< whole_batch: where each rank's rows start
-  nn::detail::bf16::WeightCache weights_bf16_;  ///< bf16: the weights' bf16 copies for one run_both call
+  nn::Bf16WeightCache weights_bf16_;  ///< bf16: the weights' bf16 copies for one run_both call
   std::uint64_t step_ = 0;
   std::size_t steps_per_epoch_ = 0;
   std::optional<motion::EpochPlan> plan_;
